@@ -1,0 +1,32 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>pm5dyn_ros</name>
+  <version>0.1.0</version>
+  <description>
+    Real-time feedforward inverse dynamics of the 4-UPS-UPU 5-DOF parallel machine tool
+    (Chen, Feng and Zhao 2013): the five actuator forces and the UPU constraint torque from
+    the desired platform motion and the external wrench, as a ROS 2 node, an offline
+    rosbag2 replay tool and a Python library.
+  </description>
+  <maintainer email="maintainers@pm5dyn-ros.invalid">pm5dyn_ros maintainers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>trajectory_msgs</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+
+  <test_depend>ament_copyright</test_depend>
+  <test_depend>ament_flake8</test_depend>
+  <test_depend>ament_pep257</test_depend>
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

@@ -1,0 +1,487 @@
+# Copyright 2026 pm5dyn_ros contributors
+# Licensed under the Apache License, Version 2.0
+"""Inverse dynamics by the principle of virtual work (paper sec. 3-4, eqs. 31-50).
+
+Every body's applied-plus-inertial wrench (gravity m g, d'Alembert force -m a_c, moment
+-(I alpha + omega x I omega), eqs. 31-45) is mapped through the transpose of its velocity
+map to the platform; with the external wrench this gives one wrench W at O_B. For every
+admissible platform twist t = T xd the virtual power vanishes (eq. 49):
+sum_k f_k ldot_k + W . t = 0, so J_x^T f = -T^T W (eq. 50). The UPU constraint torque then
+follows from the platform's own equilibrium (spec 6).
+
+``inverse_dynamics`` (one sample, floats) and ``inverse_dynamics_batch`` (N samples, numpy
+arrays) run the same code, ``_solve``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import enum
+import math
+from typing import List, Optional, Sequence, Tuple, Union
+
+import numpy as np
+
+from pm5dyn_ros.core import kinematics as kin
+from pm5dyn_ros.core.errors import (
+    ConstraintError, InvalidInputError, SingularityError, StrokeLimitError,
+)
+from pm5dyn_ros.core.model import Body, Model
+from pm5dyn_ros.core.vec3 import (
+    add, add3, axpy, cross, dot, frame_inertia_times, norm, perp, Scalar, scale, sub, Vec3,
+)
+
+
+class WrenchFrame(enum.Enum):
+    """Frame of the external wrench; the moment is about that frame's origin (spec 5)."""
+
+    BASE = 'base'          # {A}, moment about O_A
+    PLATFORM = 'platform'  # {B}, moment about O_B (the paper's eqs. 34-35)
+
+
+class Status(enum.IntFlag):
+    """Why a sample's result is not valid (0 = valid). Several flags may be set."""
+
+    OK = 0
+    INVALID_INPUT = 1          # NaN/inf in the state or wrench
+    CONSTRAINT_UNSOLVABLE = 2  # no gamma with |gamma| < pi/2, or UPU gimbal lock
+    STROKE_LIMIT = 4           # a leg outside [stroke_min, stroke_max]
+    SINGULAR = 8               # J_x singular or condition number above the limit
+    NON_FINITE_OUTPUT = 16     # the computation overflowed
+
+
+ArrayOrFloat = Union[np.ndarray, float]
+_GARBAGE_FLAGS = int(Status.INVALID_INPUT | Status.CONSTRAINT_UNSOLVABLE
+                     | Status.NON_FINITE_OUTPUT)
+_GEOMETRY_FIELDS = ('l', 'ld', 'ldd', 'stroke_margin', 'cond')
+
+
+@dataclass(frozen=True)
+class DynamicsResult:
+    """Inverse-dynamics outputs; leading shape () for one sample, (N,) for a batch.
+
+    f: actuator forces [f1..f5] (N), rigid-body part plus drive terms; f_rigid: the
+    rigid-body part alone. tau_c: UPU constraint torque M_1 . n_c (N m); tau_c_vec:
+    tau_c n_c in {A}; upu_moment: M_1 in {A} (spec 6). l, ld, ldd: leg lengths, rates,
+    accelerations. cond: 1-norm condition number of J_x. stroke_margin: per leg
+    min(l - l_min, l_max - l) (m, negative = violated). status: ``Status`` flags.
+    """
+
+    f: np.ndarray
+    f_rigid: np.ndarray
+    tau_c: ArrayOrFloat
+    tau_c_vec: np.ndarray
+    upu_moment: np.ndarray
+    gamma: ArrayOrFloat
+    gamma_d: ArrayOrFloat
+    gamma_dd: ArrayOrFloat
+    l: np.ndarray
+    ld: np.ndarray
+    ldd: np.ndarray
+    cond: ArrayOrFloat
+    stroke_margin: np.ndarray
+    status: Union[Status, np.ndarray]
+
+    @property
+    def valid(self) -> Union[bool, np.ndarray]:
+        """True where the sample is valid (status 0)."""
+        if isinstance(self.status, np.ndarray):
+            return self.status == 0
+        return self.status == Status.OK
+
+    def raise_for_status(self, model: Optional[Model] = None) -> None:
+        """Raise the typed error of the first invalid sample, if any."""
+        status = np.atleast_1d(np.asarray(self.status, dtype=np.int64))
+        bad = np.flatnonzero(status)
+        if bad.size == 0:
+            return
+        i = int(bad[0])
+        index = i if isinstance(self.status, np.ndarray) else None
+        flags = Status(int(status[i]))
+        margin = np.atleast_2d(self.stroke_margin)[i]
+        if flags & Status.INVALID_INPUT:
+            raise InvalidInputError('non-finite value in the state or wrench', index)
+        if flags & Status.CONSTRAINT_UNSOLVABLE:
+            raise ConstraintError('UPU constraint has no solution with |gamma| < pi/2 '
+                                  '(or the UPU base joint is at gimbal lock)', index)
+        if flags & Status.STROKE_LIMIT:
+            leg = int(np.argmin(margin))
+            length = float(np.atleast_2d(self.l)[i][leg])
+            raise StrokeLimitError(f'leg {leg + 1} length {length:.6f} m is outside its '
+                                   f'stroke by {-margin[leg]:.6f} m', leg + 1,
+                                   float(-margin[leg]), index)
+        cond = float(np.atleast_1d(self.cond)[i])
+        if flags & Status.SINGULAR:
+            limit = '' if model is None else f' > {model.max_condition_number:g}'
+            raise SingularityError(f'near-singular pose: condition number {cond:.6g}{limit}',
+                                   cond, index)
+        raise InvalidInputError('the computation overflowed (non-finite output)', index)
+
+
+def inverse_dynamics(model: Model, x: Sequence[float], xd: Sequence[float],
+                     xdd: Sequence[float], force: Sequence[float] = (0.0, 0.0, 0.0),
+                     moment: Sequence[float] = (0.0, 0.0, 0.0),
+                     frame: WrenchFrame = WrenchFrame.PLATFORM) -> DynamicsResult:
+    """Return the actuator forces and UPU constraint torque for one sample.
+
+    x = (X, Y, Z, alpha, beta) (m, rad), xd and xdd its time derivatives; the external
+    wrench (force, moment) acts on the platform, expressed in ``frame`` with the moment
+    about that frame's origin. Never raises for bad numbers: check ``result.status``.
+    """
+    values = [float(v) for v in (*x, *xd, *xdd, *force, *moment)]
+    if len(values) != 21:
+        raise ValueError('x, xd, xdd need 5 numbers each; force and moment 3 each')
+    if not all(math.isfinite(v) for v in values):
+        return _invalid_result(Status.INVALID_INPUT)
+    try:
+        out = _solve(model, values[0:5], values[5:10], values[10:15],
+                     values[15:18], values[18:21], frame)
+        return _package_single(model, out)
+    except (ZeroDivisionError, ValueError, OverflowError):
+        return _invalid_result(Status.NON_FINITE_OUTPUT)
+
+
+def inverse_dynamics_batch(model: Model, x: np.ndarray, xd: np.ndarray, xdd: np.ndarray,
+                           force: Optional[np.ndarray] = None,
+                           moment: Optional[np.ndarray] = None,
+                           frame: WrenchFrame = WrenchFrame.PLATFORM) -> DynamicsResult:
+    """Return the results for N samples at once: x, xd, xdd (N, 5); force, moment (N, 3).
+
+    The same computation as ``inverse_dynamics``, vectorised over samples; invalid
+    samples are flagged in ``status`` and their outputs are NaN.
+    """
+    x, xd, xdd = (_as_batch(a, 5, name) for a, name in ((x, 'x'), (xd, 'xd'), (xdd, 'xdd')))
+    n = x.shape[0]
+    if xd.shape[0] != n or xdd.shape[0] != n:
+        raise ValueError(f'x, xd, xdd must have the same length ({n}, {xd.shape[0]}, '
+                         f'{xdd.shape[0]})')
+    force = np.zeros((n, 3)) if force is None else _as_batch(force, 3, 'force', n)
+    moment = np.zeros((n, 3)) if moment is None else _as_batch(moment, 3, 'moment', n)
+    bad_input = ~(np.isfinite(x).all(1) & np.isfinite(xd).all(1) & np.isfinite(xdd).all(1)
+                  & np.isfinite(force).all(1) & np.isfinite(moment).all(1))
+    if bad_input.any():  # compute the rest on a harmless stand-in, then flag
+        x, xd, xdd = x.copy(), xd.copy(), xdd.copy()
+        x[bad_input] = model.home_pose
+        xd[bad_input] = 0.0
+        xdd[bad_input] = 0.0
+        force = np.where(bad_input[:, None], 0.0, force)
+        moment = np.where(bad_input[:, None], 0.0, moment)
+    with np.errstate(all='ignore'):
+        res = _package_batch(model, _solve(model, list(x.T), list(xd.T), list(xdd.T),
+                                           list(force.T), list(moment.T), frame))
+    if bad_input.any():
+        res = _mask_invalid(res, np.where(bad_input, int(Status.INVALID_INPUT), res.status))
+    return res
+
+
+def _as_batch(a: np.ndarray, width: int, name: str, n: Optional[int] = None) -> np.ndarray:
+    arr = np.asarray(a, dtype=np.float64)
+    if arr.ndim == 1 and arr.shape[0] == width and n is not None:
+        arr = np.broadcast_to(arr, (n, width))
+    if arr.ndim != 2 or arr.shape[1] != width or (n is not None and arr.shape[0] != n):
+        want = f'({n if n is not None else "N"}, {width})'
+        raise ValueError(f'{name} must have shape {want}, got {arr.shape}')
+    return arr
+
+
+def _external_wrench(motion: kin.PlatformMotion, force: Vec3, moment: Vec3,
+                     frame: WrenchFrame) -> Tuple[Vec3, Vec3]:
+    """Return the external wrench in {A} with its moment about O_B (paper eqs. 34-35)."""
+    if frame is WrenchFrame.PLATFORM:
+        rot = motion.rot
+        return kin._rotate(rot, force), kin._rotate(rot, moment)
+    return force, sub(moment, cross(motion.p, force))
+
+
+def _inertial_moment(frame: kin.Mat3, inertia: Tuple[float, ...], omega: Vec3,
+                     omega_d: Vec3) -> Vec3:
+    """Return -(I omegadot + omega x I omega) (paper eqs. 32, 37; spec 8 for eq. 41)."""
+    i_wd = frame_inertia_times(frame, inertia, omega_d)
+    i_w = frame_inertia_times(frame, inertia, omega)
+    gyro = cross(omega, i_w)
+    return (-i_wd[0] - gyro[0], -i_wd[1] - gyro[1], -i_wd[2] - gyro[2])
+
+
+def _body_force(body: Body, gravity: Vec3, acc: Vec3) -> Vec3:
+    """Return m (g - a_c): gravity plus d'Alembert force (paper eqs. 31, 33, 36, 38)."""
+    m = body.mass
+    return ((gravity[0] - acc[0]) * m, (gravity[1] - acc[1]) * m, (gravity[2] - acc[2]) * m)
+
+
+def _ups_leg_force(model: Model, leg: kin.Leg) -> Vec3:
+    """Return the force at P_k equivalent to UPS leg k's two bodies (paper eqs. 40-48).
+
+    The leg does not spin (spec 4): omega_k = n x ndot, alpha_k = n x nddot, both
+    perpendicular to n, so for an axisymmetric body I omega = I_t omega and the
+    gyroscopic term vanishes: the moment is -I_t alpha_k. The cylinder CoM moves as
+    l_U ndot, the piston CoM as v_P - l_S ndot, and omega_k = n x v_P / l, so by the
+    transposed velocity map the equivalent force is
+    (l_U / l) F_c_perp + (n . F_s) n + (1 - l_S / l) F_s_perp + (M_c + M_s) x n / l.
+    """
+    cyl, pis, g = model.ups_cylinder, model.ups_piston, model.gravity
+    n, inv_l = leg.n, 1.0 / leg.length
+    alpha = cross(n, leg.n_dd)
+    f_c = _body_force(cyl, g, scale(leg.n_dd, cyl.com_offset))
+    f_s = _body_force(pis, g, axpy(-pis.com_offset, leg.n_dd, leg.a_p))
+    moment = scale(alpha, -(cyl.inertia[0] + pis.inertia[0]))
+    along = dot(n, f_s)
+    wc = cyl.com_offset * inv_l
+    ws = 1.0 - pis.com_offset * inv_l
+    tangential = add(scale(perp(f_c, n), wc), scale(perp(f_s, n), ws))
+    return add3(tangential, scale(n, along), scale(cross(moment, n), inv_l))
+
+
+def _upu_leg_wrench(model: Model, motion: kin.PlatformMotion,
+                    leg: kin.Leg) -> Tuple[Vec3, Vec3]:
+    """Return (force at P_1, moment) on the platform equivalent to UPU bodies 1-4.
+
+    Joint chain U1(theta1 about u1, theta2 about u2) - P(l along s) - U2(theta3 about u2,
+    theta4 about w) (spec 3). From Pdot_1 = ldot s + l omega2 x s with
+    omega2 = theta1dot u1 + theta2dot u2:
+    theta1dot = Pdot_1 . (u1 x s) / (l c^2), theta2dot = Pdot_1 . (u2 x s) / l,
+    c^2 = 1 - (u1 . s)^2, and theta3dot = u2 . omega_B - theta2dot. The bodies' generalized
+    forces tau_1, tau_2, tau_3, tau_l (paper eq. 47) map back through these rates.
+    """
+    g, u1, s, l = model.gravity, model.upu_base_axis, leg.n, leg.length
+    inv_l = 1.0 / l
+    d1 = scale(s, l)
+    u2 = kin.upu_inner_axis(model, leg)
+    cs = dot(u1, s)
+    inv_c2 = 1.0 / (1.0 - cs * cs)
+    u1xs, u2xs = cross(u1, s), cross(u2, s)
+    # Joint rates and the angular velocity / acceleration of the leg (bodies 2, 3).
+    th1_d = dot(leg.v_p, u1xs) * inv_l * inv_c2
+    th2_d = dot(leg.v_p, u2xs) * inv_l
+    omega2 = axpy(th1_d, u1, scale(u2, th2_d))
+    s_d = cross(omega2, s)
+    centripetal = cross(omega2, s_d)
+    # alpha2 x s = (a_P1 - lddot s - 2 ldot omega2 x s) / l - omega2 x (omega2 x s)
+    q = sub(scale(sub(axpy(-leg.length_dd, s, leg.a_p), scale(s_d, 2.0 * leg.length_d)),
+                  inv_l), centripetal)
+    th1_dd = dot(q, u1xs) * inv_c2
+    th2_dd = dot(q, u2xs)
+    u1xu2 = cross(u1, u2)
+    alpha2 = add3(scale(u1, th1_dd), scale(u2, th2_dd), scale(u1xu2, th1_d * th2_d))
+    s_dd = add(cross(alpha2, s), centripetal)
+    # Platform U joint: omega_B = omega2 + theta3dot u2 + theta4dot w.
+    w = motion.w
+    rel = sub(motion.omega, omega2)
+    th3_d, th4_d = dot(u2, rel), dot(w, rel)
+    omega4 = sub(motion.omega, scale(w, th4_d))
+    th3_dd = dot(u2, sub(sub(motion.omega_d, alpha2), scale(cross(motion.omega, w), th4_d)))
+    alpha4 = add3(alpha2, scale(u2, th3_dd), scale(cross(omega2, u2), th3_d))
+    # Body wrenches (gravity + inertia) about their CoMs.
+    b1, b2, b3, b4 = (model.upu_base_cross, model.upu_cylinder, model.upu_piston,
+                      model.upu_platform_cross)
+    frame1 = (u1, u2, u1xu2)
+    frame23 = (cross(u2, s), u2, s)
+    frame4 = (w, u2, cross(w, u2))
+    m1 = _inertial_moment(frame1, b1.inertia, scale(u1, th1_d), scale(u1, th1_dd))
+    m2 = _inertial_moment(frame23, b2.inertia, omega2, alpha2)
+    m3 = _inertial_moment(frame23, b3.inertia, omega2, alpha2)
+    m4 = _inertial_moment(frame4, b4.inertia, omega4, alpha4)
+    f2 = _body_force(b2, g, scale(s_dd, b2.com_offset))
+    f3 = _body_force(b3, g, axpy(-b3.com_offset, s_dd, leg.a_p))
+    f4 = _body_force(b4, g, leg.a_p)
+    # Moment about A_1 of bodies 2-4 and the generalized forces.
+    h = add3(add(cross(scale(s, b2.com_offset), f2), m2),
+             add(cross(scale(s, l - b3.com_offset), f3), m3),
+             add(cross(d1, f4), m4))
+    tau1 = dot(add(m1, h), u1)
+    tau2 = dot(h, u2)
+    tau3 = dot(m4, u2)
+    tau_l = dot(s, add(f3, f4))
+    force = add3(scale(u1xs, tau1 * inv_l * inv_c2), scale(u2xs, (tau2 - tau3) * inv_l),
+                 scale(s, tau_l))
+    return force, scale(u2, tau3)
+
+
+@dataclass
+class _Outputs:
+    """The per-sample outputs as generic scalars (floats or (N,) arrays)."""
+
+    f: List[Scalar]
+    f_rigid: List[Scalar]
+    tau_c: Scalar
+    tau_c_vec: Vec3
+    upu_moment: Vec3
+    gamma: Scalar
+    gamma_d: Scalar
+    gamma_dd: Scalar
+    l: List[Scalar]
+    ld: List[Scalar]
+    ldd: List[Scalar]
+    cond: Scalar
+    stroke_margin: List[Scalar]
+    solvable: Scalar  # the UPU constraint and chain are regular here
+
+
+def _solve(model: Model, x: Sequence[Scalar], xd: Sequence[Scalar], xdd: Sequence[Scalar],
+           force: Vec3, moment: Vec3, frame: WrenchFrame) -> _Outputs:
+    """Run kinematics, virtual work and platform equilibrium on floats or arrays."""
+    motion = kin.platform_motion(model, x, xd, xdd)
+    legs = kin.leg_kinematics(model, motion)
+    g = model.gravity
+    # Platform (with the UPU flange, body 5): wrench at O_B, moment about O_B (eqs. 31-35).
+    rc = kin._rotate(motion.rot, model.platform_com)
+    _, a_c = kin.point_motion(motion, rc)
+    f_plat = _body_force(model.platform, g, a_c)
+    f_flange = _body_force(model.upu_flange, g, legs[0].a_p)
+    f_ext, m_ext = _external_wrench(motion, force, moment, frame)
+    rot = motion.rot
+    body_axes = ((rot[0][0], rot[1][0], rot[2][0]), (rot[0][1], rot[1][1], rot[2][1]),
+                 (rot[0][2], rot[1][2], rot[2][2]))
+    m_inert = _inertial_moment(body_axes, model.platform_rotational_inertia, motion.omega,
+                               motion.omega_d)
+    wf = add3(f_plat, f_flange, f_ext)
+    wm = add3(add(cross(rc, f_plat), cross(legs[0].r, f_flange)), m_inert, m_ext)
+    # Legs: equivalent forces at P_k and their moments about O_B (eqs. 46-48).
+    upu_force, upu_moment = _upu_leg_wrench(model, motion, legs[0])
+    leg_forces = [upu_force] + [_ups_leg_force(model, leg) for leg in legs[1:]]
+    total_f, total_m = wf, add(wm, upu_moment)
+    for leg, fk in zip(legs, leg_forces):
+        total_f = add(total_f, fk)
+        total_m = add(total_m, cross(leg.r, fk))
+    # Generalized forces Q = T^T W and the virtual-work solve J_x^T f = -Q (eqs. 49-50).
+    e1, e2, e3 = motion.axes
+    gain = motion.gamma_rate_gain
+    m3 = dot(total_m, e3)
+    q = [total_f[0] + gain[0] * m3, total_f[1] + gain[1] * m3, total_f[2] + gain[2] * m3,
+         dot(total_m, e1) + gain[3] * m3, dot(total_m, e2) + gain[4] * m3]
+    f_rigid, cond = _solve_transposed(kin.actuation_jacobian(motion, legs), q)
+    # Platform equilibrium about P_1 gives M_1 (spec 6): UPS leg k acts on the platform
+    # with its equivalent force plus f_k n_k at P_k; the platform's own wrench is (wf, wm).
+    r1 = legs[0].r
+    m1 = sub(cross(r1, wf), wm)
+    for k in range(1, 5):
+        fk = axpy(f_rigid[k], legs[k].n, leg_forces[k])
+        m1 = sub(m1, cross(sub(legs[k].r, r1), fk))
+    n_c = cross(motion.w, kin.upu_inner_axis(model, legs[0]))
+    n_c = scale(n_c, 1.0 / norm(n_c))
+    tau_c = dot(m1, n_c)
+    f = list(f_rigid)
+    if model.has_drive_terms:
+        for k, leg in enumerate(legs):
+            f[k] = (f[k] + model.viscous[k] * leg.length_d + model.reflected_mass[k]
+                    * leg.length_dd + model.coulomb[k]
+                    * kin.tanh(leg.length_d / model.coulomb_velocity))
+    margin = [kin.minimum(leg.length - lo, hi - leg.length)
+              for leg, lo, hi in zip(legs, model.stroke_min, model.stroke_max)]
+    return _Outputs(
+        f=f, f_rigid=f_rigid, tau_c=tau_c, tau_c_vec=scale(n_c, tau_c), upu_moment=m1,
+        gamma=motion.gamma, gamma_d=motion.gamma_d, gamma_dd=motion.gamma_dd,
+        l=[leg.length for leg in legs], ld=[leg.length_d for leg in legs],
+        ldd=[leg.length_dd for leg in legs], cond=cond, stroke_margin=margin,
+        solvable=motion.constraint_ok & kin.upu_gimbal_ok(model, legs[0]))
+
+
+def _solve_transposed(jac: List[List[Scalar]],
+                      q: List[Scalar]) -> Tuple[List[Scalar], Scalar]:
+    """Return f = -J^-T q and the 1-norm condition number of J (inf if singular)."""
+    if not kin.is_batch(q[0]):
+        mat = np.array(jac)
+        try:
+            inv = np.linalg.inv(mat)
+        except np.linalg.LinAlgError:
+            return [math.nan] * 5, math.inf
+        f = (-(np.array(q) @ inv)).tolist()
+        cond = float(np.abs(mat).sum(axis=0).max() * np.abs(inv).sum(axis=0).max())
+        return f, cond if math.isfinite(cond) else math.inf
+    mat = np.stack([np.stack(row, axis=-1) for row in jac], axis=-2)  # (N, 5, 5)
+    finite = np.isfinite(mat).all(axis=(1, 2))
+    safe = np.where(finite[:, None, None], mat, np.eye(5))
+    try:
+        inv = np.linalg.inv(safe)
+        singular = ~finite
+    except np.linalg.LinAlgError:
+        inv, singular = _inv_each(safe)
+        singular |= ~finite
+    f = -np.einsum('njk,nj->nk', inv, np.stack(q, axis=-1))
+    cond = np.abs(mat).sum(axis=1).max(axis=1) * np.abs(inv).sum(axis=1).max(axis=1)
+    cond = np.where(singular | ~np.isfinite(cond), np.inf, cond)
+    return list(f.T), cond
+
+
+def _inv_each(mats: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+    """Invert matrix by matrix, marking the singular ones (rare path)."""
+    out = np.empty_like(mats)
+    singular = np.zeros(mats.shape[0], dtype=bool)
+    for i, m in enumerate(mats):
+        try:
+            out[i] = np.linalg.inv(m)
+        except np.linalg.LinAlgError:
+            out[i] = np.eye(5)
+            singular[i] = True
+    return out, singular
+
+
+def _status(model: Model, out: _Outputs, finite_out: Scalar) -> Scalar:
+    """Return the Status flags of every sample as ints (float path) or an int array."""
+    batch = kin.is_batch(out.cond)
+    flag = (lambda c, v: np.where(c, int(v), 0)) if batch else (lambda c, v: int(v) if c else 0)
+    worst = out.stroke_margin[0]
+    for m in out.stroke_margin[1:]:
+        worst = kin.minimum(worst, m)
+    cond = out.cond
+    return (flag(~out.solvable if batch else not out.solvable, Status.CONSTRAINT_UNSOLVABLE)
+            | flag(worst < 0.0, Status.STROKE_LIMIT)
+            | flag(cond > model.max_condition_number, Status.SINGULAR)
+            | flag(~finite_out if batch else not finite_out, Status.NON_FINITE_OUTPUT))
+
+
+def _package_single(model: Model, out: _Outputs) -> DynamicsResult:
+    """Turn float outputs into a DynamicsResult with Status flags and NaN-masking."""
+    dyn_values = [*out.f, *out.upu_moment, out.gamma_dd, *out.ldd]
+    finite = all(map(math.isfinite, dyn_values))
+    status = Status(_status(model, out, finite))
+    res = DynamicsResult(
+        f=np.array(out.f), f_rigid=np.array(out.f_rigid), tau_c=out.tau_c,
+        tau_c_vec=np.array(out.tau_c_vec), upu_moment=np.array(out.upu_moment),
+        gamma=out.gamma, gamma_d=out.gamma_d, gamma_dd=out.gamma_dd, l=np.array(out.l),
+        ld=np.array(out.ld), ldd=np.array(out.ldd), cond=out.cond,
+        stroke_margin=np.array(out.stroke_margin), status=status)
+    return res if status == Status.OK else _mask_invalid(res, np.asarray(int(status)))
+
+
+def _package_batch(model: Model, out: _Outputs) -> DynamicsResult:
+    """Stack (N,) outputs into a DynamicsResult with per-sample Status and NaN-masking."""
+    def stack(items: Sequence[Scalar]) -> np.ndarray:
+        return np.stack(np.broadcast_arrays(*items), axis=-1)
+
+    f, m1, ldd = stack(out.f), stack(out.upu_moment), stack(out.ldd)
+    finite = (np.isfinite(f).all(1) & np.isfinite(m1).all(1) & np.isfinite(ldd).all(1)
+              & np.isfinite(out.gamma_dd))
+    status = np.asarray(_status(model, out, finite), dtype=np.int64)
+    res = DynamicsResult(
+        f=f, f_rigid=stack(out.f_rigid), tau_c=out.tau_c, tau_c_vec=stack(out.tau_c_vec),
+        upu_moment=m1, gamma=out.gamma, gamma_d=out.gamma_d, gamma_dd=out.gamma_dd,
+        l=stack(out.l), ld=stack(out.ld), ldd=ldd, cond=out.cond,
+        stroke_margin=stack(out.stroke_margin), status=status)
+    return _mask_invalid(res, status) if status.any() else res
+
+
+def _mask_invalid(res: DynamicsResult, status: np.ndarray) -> DynamicsResult:
+    """Return res with the status set and outputs of invalid samples replaced by NaN."""
+    bad = status != 0
+    status_out = Status(int(status)) if status.ndim == 0 else status
+    # Leg lengths, margins and the condition number stay meaningful for a pose outside
+    # the strokes or near a singularity; everything is garbage for the other flags.
+    garbage = (status & _GARBAGE_FLAGS) != 0
+
+    def nan_where(a: ArrayOrFloat, mask: np.ndarray) -> ArrayOrFloat:
+        arr = np.asarray(a, dtype=np.float64)
+        out = np.where(mask.reshape(mask.shape + (1,) * (arr.ndim - mask.ndim)), np.nan, arr)
+        return float(out) if out.ndim == 0 else out
+
+    fields = {k: nan_where(v, garbage if k in _GEOMETRY_FIELDS else bad)
+              for k, v in res.__dict__.items() if k != 'status'}
+    return DynamicsResult(**fields, status=status_out)
+
+
+def _invalid_result(status: Status) -> DynamicsResult:
+    nan5 = np.full(5, np.nan)
+    nan3 = np.full(3, np.nan)
+    return DynamicsResult(f=nan5, f_rigid=nan5, tau_c=math.nan, tau_c_vec=nan3,
+                          upu_moment=nan3, gamma=math.nan, gamma_d=math.nan,
+                          gamma_dd=math.nan, l=nan5, ld=nan5, ldd=nan5, cond=math.nan,
+                          stroke_margin=nan5, status=status)

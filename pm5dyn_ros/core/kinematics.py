@@ -1,0 +1,275 @@
+# Copyright 2026 pm5dyn_ros contributors
+# Licensed under the Apache License, Version 2.0
+"""Inverse kinematics of the 4-UPS-UPU machine to second order (spec 1-3; paper sec. 2).
+
+Every function is generic over the scalar type (see ``vec3``): Python floats for one
+sample, numpy arrays of shape (N,) for a batch. Task coordinates are
+x = (X, Y, Z, alpha, beta); gamma is fixed by the UPU constraint.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+from typing import TYPE_CHECKING, List, Sequence, Tuple
+
+import numpy as np
+
+from pm5dyn_ros.core.vec3 import (
+    add, axpy, cross, dot, Mat3, norm, perp, Scalar, scale, sub, Vec3,
+)
+
+if TYPE_CHECKING:  # pragma: no cover
+    from pm5dyn_ros.core.model import Model
+
+HALF_PI = 0.5 * math.pi
+#: 1 - (u1 . s)^2 below this: the UPU base U joint is at its gimbal-lock singularity.
+UPU_GIMBAL_TOL = 1e-8
+
+
+def is_batch(x: Scalar) -> bool:
+    """Return True for array scalars (a batch), False for Python floats."""
+    return isinstance(x, np.ndarray)
+
+
+def sin_cos(x: Scalar) -> Tuple[Scalar, Scalar]:
+    """Return (sin x, cos x) with math for floats and numpy for arrays."""
+    if is_batch(x):
+        return np.sin(x), np.cos(x)
+    return math.sin(x), math.cos(x)
+
+
+def where(cond: Scalar, a: Scalar, b: Scalar) -> Scalar:
+    """Return a where cond holds, else b (elementwise for arrays)."""
+    if is_batch(cond):
+        return np.where(cond, a, b)
+    return a if cond else b
+
+
+def tanh(x: Scalar) -> Scalar:
+    """Return tanh x with math for floats and numpy for arrays."""
+    return np.tanh(x) if is_batch(x) else math.tanh(x)
+
+
+def minimum(a: Scalar, b: Scalar) -> Scalar:
+    """Return the elementwise minimum of a and b."""
+    if is_batch(a) or is_batch(b):
+        return np.minimum(a, b)
+    return a if a <= b else b
+
+
+def euler_rotation(sa: Scalar, ca: Scalar, sb: Scalar, cb: Scalar,
+                   sg: Scalar, cg: Scalar) -> Mat3:
+    """Return R = Rx(alpha) Ry(beta) Rz(gamma) from sines and cosines (paper eq. 2)."""
+    return ((cb * cg, -cb * sg, sb),
+            (sa * sb * cg + ca * sg, -sa * sb * sg + ca * cg, -sa * cb),
+            (-ca * sb * cg + sa * sg, ca * sb * sg + sa * cg, ca * cb))
+
+
+def euler_axes(sa: Scalar, ca: Scalar, sb: Scalar, cb: Scalar) -> Tuple[Vec3, Vec3, Vec3]:
+    """Return the axes e1, e2, e3 with omega = alphadot e1 + betadot e2 + gammadot e3.
+
+    e1 = x_A, e2 = Rx(alpha) y, e3 = R z = z_B (intrinsic X-Y'-Z'').
+    """
+    zero = 0.0 * sa
+    return ((1.0 + zero, zero, zero), (zero, ca, sa), (sb, -sa * cb, ca * cb))
+
+
+def solve_gamma(model: 'Model', p: Vec3, sa: Scalar, ca: Scalar, sb: Scalar,
+                cb: Scalar) -> Tuple[Scalar, Scalar]:
+    """Solve the UPU constraint (R u5) . (u1 x d_1) = 0 for gamma (spec 3).
+
+    With R = R0 Rz(gamma), R0 = Rx(alpha) Ry(beta), and d_1 = p + R b_1 - A_1 the
+    constraint is exactly A cos(gamma) + B sin(gamma) + C = 0, because
+    (R u5) . (u1 x R b_1) = (R0^T u1) . Rz(gamma) (b_1 x u5). Its roots are
+    gamma = phi +- acos(-C / rho), rho = hypot(A, B), phi = atan2(B, A); the one nearest
+    0 is taken. Returns (gamma, ok) where ok is False when no root with
+    |gamma| < pi/2 exists.
+    """
+    u1, u5 = model.upu_base_axis, model.upu_platform_axis
+    k0 = cross(u1, sub(p, model.base_joints[0]))
+    q = cross(model.platform_joints[0], u5)
+    # R0 = Rx(alpha) Ry(beta); columns of R0 are the rows of R0^T.
+    c0 = (cb, sa * sb, -ca * sb)
+    c1 = (0.0 * sa, ca, sa)
+    c2 = (sb, -sa * cb, ca * cb)
+    v = (dot(c0, k0), dot(c1, k0), dot(c2, k0))
+    m = (dot(c0, u1), dot(c1, u1), dot(c2, u1))
+    a = v[0] * u5[0] + v[1] * u5[1] + m[0] * q[0] + m[1] * q[1]
+    b = v[1] * u5[0] - v[0] * u5[1] + m[1] * q[0] - m[0] * q[1]
+    c = v[2] * u5[2] + m[2] * q[2]
+    rho = (a * a + b * b) ** 0.5
+    if is_batch(rho):
+        with np.errstate(divide='ignore', invalid='ignore'):
+            ratio = -c / rho
+        ok = np.abs(ratio) <= 1.0
+        phi = np.arctan2(b, a)
+        delta = np.arccos(np.clip(ratio, -1.0, 1.0))
+    else:
+        ratio = -c / rho if rho > 0.0 else math.inf
+        ok = abs(ratio) <= 1.0
+        phi = math.atan2(b, a)
+        delta = math.acos(min(1.0, max(-1.0, ratio)))
+    g1 = (phi + delta + math.pi) % (2.0 * math.pi) - math.pi
+    g2 = (phi - delta + math.pi) % (2.0 * math.pi) - math.pi
+    gamma = where(abs(g1) <= abs(g2), g1, g2)
+    ok = ok & (abs(gamma) < HALF_PI)
+    return gamma, ok
+
+
+@dataclass
+class PlatformMotion:
+    """Pose, twist and acceleration of the platform for task state (x, xd, xdd).
+
+    ``gamma_rate_gain`` holds G_j with gammadot = sum_j G_j xd_j: the 5-vector that, with
+    the Euler axes, gives the platform twist per unit task rate (the 6x5 map T).
+    """
+
+    p: Vec3
+    rot: Mat3
+    gamma: Scalar
+    gamma_d: Scalar
+    gamma_dd: Scalar
+    vel: Vec3          # pdot, velocity of O_B in {A}
+    omega: Vec3        # angular velocity in {A}
+    acc: Vec3          # pddot
+    omega_d: Vec3      # angular acceleration in {A}
+    axes: Tuple[Vec3, Vec3, Vec3]
+    gamma_rate_gain: Tuple[Scalar, ...]
+    constraint_ok: Scalar
+    w: Vec3            # R u5, UPU platform outer axis in {A}
+    r1: Vec3           # R b_1
+
+
+def platform_motion(model: 'Model', x: Sequence[Scalar], xd: Sequence[Scalar],
+                    xdd: Sequence[Scalar]) -> PlatformMotion:
+    """Return the platform's pose, twist and acceleration with gamma from the constraint.
+
+    With c = w . (u1 x d_1) (w = R u5), the constraint's time derivative is linear in the
+    platform twist: cdot = g_p . pdot + g_w . omega, g_p = w x u1,
+    g_w = w x (u1 x d_1) + r_1 x g_p. Since omega = alphadot e1 + betadot e2 +
+    gammadot e3, gammadot = -(g_p . pdot + g_w . (alphadot e1 + betadot e2)) / (g_w . e3).
+    The second derivative is cddot = g . (pddot, omegadot) + h with
+    h = (w x (w x ... )) terms below, which fixes gammaddot the same way (exact; the
+    paper's second-order influence matrices, eqs. 5-8, in closed form).
+    """
+    p = (x[0], x[1], x[2])
+    sa, ca = sin_cos(x[3])
+    sb, cb = sin_cos(x[4])
+    gamma, ok = solve_gamma(model, p, sa, ca, sb, cb)
+    sg, cg = sin_cos(gamma)
+    rot = euler_rotation(sa, ca, sb, cb, sg, cg)
+    e1, e2, e3 = euler_axes(sa, ca, sb, cb)
+    u1 = model.upu_base_axis
+    w = _rotate(rot, model.upu_platform_axis)
+    r1 = _rotate(rot, model.platform_joints[0])
+    d1 = sub(add(p, r1), model.base_joints[0])
+    kvec = cross(u1, d1)
+    g_p = cross(w, u1)
+    g_w = add(cross(w, kvec), cross(r1, g_p))
+    dc_dgamma = dot(g_w, e3)
+    gain_rot = (-dot(g_w, e1) / dc_dgamma, -dot(g_w, e2) / dc_dgamma)
+    gain = (-g_p[0] / dc_dgamma, -g_p[1] / dc_dgamma, -g_p[2] / dc_dgamma) + gain_rot
+    vel = (xd[0], xd[1], xd[2])
+    gamma_d = (gain[0] * xd[0] + gain[1] * xd[1] + gain[2] * xd[2] + gain[3] * xd[3]
+               + gain[4] * xd[4])
+    omega_12 = add(scale(e1, xd[3]), scale(e2, xd[4]))
+    omega = axpy(gamma_d, e3, omega_12)
+    # omegadot = alphaddot e1 + betaddot e2 + gammaddot e3 + alphadot betadot e1 x e2
+    #            + gammadot (alphadot e1 + betadot e2) x e3
+    bias = axpy(xd[3] * xd[4], cross(e1, e2), scale(cross(omega_12, e3), gamma_d))
+    omega_d0 = add(add(scale(e1, xdd[3]), scale(e2, xdd[4])), bias)
+    acc = (xdd[0], xdd[1], xdd[2])
+    w_d = cross(omega, w)
+    d1_d = add(vel, cross(omega, r1))
+    h = (dot(cross(omega, w_d), kvec) + 2.0 * dot(w_d, cross(u1, d1_d))
+         + dot(w, cross(u1, cross(omega, cross(omega, r1)))))
+    gamma_dd = -(dot(g_p, acc) + dot(g_w, omega_d0) + h) / dc_dgamma
+    omega_d = axpy(gamma_dd, e3, omega_d0)
+    return PlatformMotion(p, rot, gamma, gamma_d, gamma_dd, vel, omega, acc, omega_d,
+                          (e1, e2, e3), gain, ok, w, r1)
+
+
+def _rotate(rot: Mat3, v: Sequence[float]) -> Vec3:
+    """Return R v for a constant vector v (rows of R times v)."""
+    return (rot[0][0] * v[0] + rot[0][1] * v[1] + rot[0][2] * v[2],
+            rot[1][0] * v[0] + rot[1][1] * v[1] + rot[1][2] * v[2],
+            rot[2][0] * v[0] + rot[2][1] * v[1] + rot[2][2] * v[2])
+
+
+def point_motion(motion: PlatformMotion, r: Vec3) -> Tuple[Vec3, Vec3]:
+    """Return velocity and acceleration of the platform point p + r (r in {A}).
+
+    v = pdot + omega x r, a = pddot + omegadot x r + omega x (omega x r).
+    """
+    om = motion.omega
+    vel = add(motion.vel, cross(om, r))
+    acc = add(add(motion.acc, cross(motion.omega_d, r)), cross(om, cross(om, r)))
+    return vel, acc
+
+
+@dataclass
+class Leg:
+    """Kinematics of one leg k: P_k = p + r, d = P_k - A_k = l n (spec 2).
+
+    ldot = n . v_P (paper eq. 12-13); lddot = n . a_P + (|v_P|^2 - ldot^2) / l (eq. 14);
+    ndot = (v_P - ldot n) / l; nddot = (a_P - lddot n - 2 ldot ndot) / l.
+    """
+
+    r: Vec3
+    n: Vec3
+    length: Scalar
+    length_d: Scalar
+    length_dd: Scalar
+    v_p: Vec3
+    a_p: Vec3
+    n_d: Vec3
+    n_dd: Vec3
+
+
+def leg_kinematics(model: 'Model', motion: PlatformMotion) -> List[Leg]:
+    """Return the five legs' kinematics (leg 1 is the UPU leg)."""
+    legs = []
+    for k in range(5):
+        r = motion.r1 if k == 0 else _rotate(motion.rot, model.platform_joints[k])
+        d = sub(add(motion.p, r), model.base_joints[k])
+        length = norm(d)
+        inv_l = 1.0 / length
+        n = scale(d, inv_l)
+        v_p, a_p = point_motion(motion, r)
+        ld = dot(n, v_p)
+        ldd = dot(n, a_p) + (dot(v_p, v_p) - ld * ld) * inv_l
+        n_d = scale(perp(v_p, n), inv_l)
+        n_dd = scale(sub(axpy(-ldd, n, a_p), scale(n_d, 2.0 * ld)), inv_l)
+        legs.append(Leg(r, n, length, ld, ldd, v_p, a_p, n_d, n_dd))
+    return legs
+
+
+def actuation_jacobian(motion: PlatformMotion, legs: List[Leg]) -> List[List[Scalar]]:
+    """Return J_x (5x5, rows = legs) with ldot = J_x xd (paper eq. 27, J'_A).
+
+    Row k of the twist Jacobian is (n_k, r_k x n_k) (eq. 13); the twist per unit task
+    rate j is (E_j, e-axis_j) + G_j (0, e3), so J_x[k][j] = n_k . dp_j + m_k . domega_j.
+    """
+    e1, e2, e3 = motion.axes
+    gain = motion.gamma_rate_gain
+    rows = []
+    for leg in legs:
+        m = cross(leg.r, leg.n)
+        m3 = dot(m, e3)
+        rows.append([leg.n[0] + gain[0] * m3, leg.n[1] + gain[1] * m3,
+                     leg.n[2] + gain[2] * m3, dot(m, e1) + gain[3] * m3,
+                     dot(m, e2) + gain[4] * m3])
+    return rows
+
+
+def upu_gimbal_ok(model: 'Model', leg1: Leg) -> Scalar:
+    """Return False where the UPU base U joint is at gimbal lock (u1 parallel to s)."""
+    cs = dot(model.upu_base_axis, leg1.n)
+    return 1.0 - cs * cs > UPU_GIMBAL_TOL
+
+
+def upu_inner_axis(model: 'Model', leg1: Leg) -> Vec3:
+    """Return u2 = normalize(d_1 x u1), the parallel inner axes of both UPU U joints."""
+    u2 = cross(leg1.n, model.upu_base_axis)
+    return scale(u2, 1.0 / norm(u2))

@@ -1,0 +1,32 @@
+# Copyright 2026 pm5dyn_ros contributors
+# Licensed under the Apache License, Version 2.0
+"""ament_python build of pm5dyn_ros; also installs with plain ``pip install .``."""
+
+from glob import glob
+import os
+
+from setuptools import find_packages, setup
+
+package_name = 'pm5dyn_ros'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test', 'test.*']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        (os.path.join('share', package_name, 'config'), glob('config/*.yaml')),
+        (os.path.join('share', package_name, 'launch'), glob('launch/*.launch.py')),
+    ],
+    install_requires=['setuptools', 'numpy', 'PyYAML'],
+    zip_safe=True,
+    maintainer='pm5dyn_ros maintainers',
+    maintainer_email='maintainers@pm5dyn-ros.invalid',
+    description='Feedforward inverse dynamics of the 4-UPS-UPU 5-DOF parallel machine tool',
+    license='Apache-2.0',
+    extras_require={'test': ['pytest']},
+    entry_points={
+        'console_scripts': [],
+    },
+)
