@@ -273,3 +273,65 @@ def upu_inner_axis(model: 'Model', leg1: Leg) -> Vec3:
     """Return u2 = normalize(d_1 x u1), the parallel inner axes of both UPU U joints."""
     u2 = cross(leg1.n, model.upu_base_axis)
     return scale(u2, 1.0 / norm(u2))
+
+
+def _atan2(y: Scalar, x: Scalar) -> Scalar:
+    return np.arctan2(y, x) if is_batch(y) or is_batch(x) else math.atan2(y, x)
+
+
+def _asin(x: Scalar) -> Scalar:
+    if is_batch(x):
+        return np.arcsin(np.clip(x, -1.0, 1.0))
+    return math.asin(min(1.0, max(-1.0, x)))
+
+
+@dataclass
+class TaskState:
+    """Task coordinates and their derivatives projected from a platform motion.
+
+    ``gamma_cmd`` and ``gamma_d_cmd`` are the commanded yaw and yaw rate, to be compared
+    with the constrained values the dynamics uses.
+    """
+
+    x: Tuple[Scalar, ...]
+    xd: Tuple[Scalar, ...]
+    xdd: Tuple[Scalar, ...]
+    gamma_cmd: Scalar
+    gamma_d_cmd: Scalar
+
+
+def task_from_platform(p: Vec3, quat: Tuple[Scalar, Scalar, Scalar, Scalar], vel: Vec3,
+                       omega: Vec3, acc: Vec3, omega_d: Vec3) -> TaskState:
+    """Project a commanded platform motion onto the 5 task coordinates (spec 1).
+
+    ``quat`` is a unit quaternion (x, y, z, w) of {B} in {A}; vel, omega, acc, omega_d are
+    pdot, omega, pddot, omegadot in {A}. With R = Rx(alpha) Ry(beta) Rz(gamma):
+    beta = asin R02, alpha = atan2(-R12, R22), gamma = atan2(-R01, R00); the Euler rates
+    solve omega = E (alphadot, betadot, gammadot) (E = [e1 e2 e3], ``euler_axes``):
+    betadot = ca wy + sa wz, gammadot cb = -sa wy + ca wz, alphadot = wx - gammadot sb,
+    and the same inverse applied to omegadot minus the velocity-product terms of
+    ``platform_motion`` gives alphaddot, betaddot.
+    """
+    qx, qy, qz, qw = quat
+    r02 = 2.0 * (qx * qz + qy * qw)
+    r12 = 2.0 * (qy * qz - qx * qw)
+    r22 = 1.0 - 2.0 * (qx * qx + qy * qy)
+    r01 = 2.0 * (qx * qy - qz * qw)
+    r00 = 1.0 - 2.0 * (qy * qy + qz * qz)
+    alpha = _atan2(-r12, r22)
+    beta = _asin(r02)
+    gamma = _atan2(-r01, r00)
+    sa, ca = sin_cos(alpha)
+    sb, cb = sin_cos(beta)
+
+    def euler_rates(w: Vec3) -> Tuple[Scalar, Scalar, Scalar]:
+        rate_g = (-sa * w[1] + ca * w[2]) / cb
+        return w[0] - rate_g * sb, ca * w[1] + sa * w[2], rate_g
+
+    ad, bd, gd = euler_rates(omega)
+    e1, e2, e3 = euler_axes(sa, ca, sb, cb)
+    bias = axpy(ad * bd, cross(e1, e2), scale(cross(add(scale(e1, ad), scale(e2, bd)), e3),
+                                              gd))
+    add_, bdd, _ = euler_rates(sub(omega_d, bias))
+    return TaskState((p[0], p[1], p[2], alpha, beta), (vel[0], vel[1], vel[2], ad, bd),
+                     (acc[0], acc[1], acc[2], add_, bdd), gamma, gd)

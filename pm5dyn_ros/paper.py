@@ -1,0 +1,57 @@
+# Copyright 2026 pm5dyn_ros contributors
+# Licensed under the Apache License, Version 2.0
+"""The paper's example (sec. 5; spec 5): circular trajectory and the three load cases."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+from typing import Dict, Tuple
+
+import numpy as np
+
+#: Circle radius (m), height (m) and angular rate (rad/s) of X = R cos wt, Y = R sin wt.
+RADIUS, HEIGHT, RATE = 0.15, 0.98, 2.0
+#: One revolution: t from 0 to pi s.
+DURATION = math.pi
+
+
+@dataclass(frozen=True)
+class LoadCase:
+    """An external wrench on the platform in {B}, moment about O_B (paper eqs. 34-35)."""
+
+    name: str
+    force: Tuple[float, float, float]
+    moment: Tuple[float, float, float]
+    description: str
+
+
+LOAD_CASES: Dict[str, LoadCase] = {
+    'a': LoadCase('a', (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), 'no load'),
+    'b': LoadCase('b', (-312.16, 156.09, -249.74), (60.438, -124.864, 2.497),
+                  'cutting force and moment'),
+    'c': LoadCase('c', (0.0, 0.0, 0.0), (0.0, 0.0, 100.0), '100 N m about z_B'),
+}
+
+
+def circle_trajectory(t: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Return x, xd, xdd (each (N, 5)) of the paper's circle at times t (s).
+
+    X = 0.15 cos 2t, Y = 0.15 sin 2t, Z = 0.98, alpha = beta = 0 (counter-clockwise).
+    """
+    t = np.asarray(t, dtype=np.float64)
+    c, s = np.cos(RATE * t), np.sin(RATE * t)
+    zero, one = np.zeros_like(t), np.ones_like(t)
+    x = np.stack([RADIUS * c, RADIUS * s, HEIGHT * one, zero, zero], axis=-1)
+    xd = np.stack([-RADIUS * RATE * s, RADIUS * RATE * c, zero, zero, zero], axis=-1)
+    xdd = np.stack([-RADIUS * RATE ** 2 * c, -RADIUS * RATE ** 2 * s, zero, zero, zero],
+                   axis=-1)
+    return x, xd, xdd
+
+
+def sample_times(rate_hz: float, duration: float = DURATION) -> np.ndarray:
+    """Return the sample times 0, 1/rate, ... up to and including ``duration``."""
+    if not rate_hz > 0.0 or not duration >= 0.0:
+        raise ValueError(f'rate must be > 0 and duration >= 0 (got {rate_hz}, {duration})')
+    n = int(math.floor(duration * rate_hz + 1e-9)) + 1
+    return np.arange(n) / rate_hz
