@@ -15,6 +15,7 @@ arrays) run the same code, ``_solve``.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 import enum
 import math
@@ -56,7 +57,7 @@ _GARBAGE_FLAGS = int(Status.INVALID_INPUT | Status.CONSTRAINT_UNSOLVABLE
 _GEOMETRY_FIELDS = ('l', 'ld', 'ldd', 'stroke_margin', 'cond')
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class DynamicsResult:
     """Inverse-dynamics outputs; leading shape () for one sample, (N,) for a batch.
 
@@ -128,10 +129,11 @@ def inverse_dynamics(model: Model, x: Sequence[float], xd: Sequence[float],
     wrench (force, moment) acts on the platform, expressed in ``frame`` with the moment
     about that frame's origin. Never raises for bad numbers: check ``result.status``.
     """
-    values = [float(v) for v in (*x, *xd, *xdd, *force, *moment)]
+    values = [*map(float, x), *map(float, xd), *map(float, xdd), *map(float, force),
+              *map(float, moment)]
     if len(values) != 21:
         raise ValueError('x, xd, xdd need 5 numbers each; force and moment 3 each')
-    if not all(math.isfinite(v) for v in values):
+    if not math.isfinite(sum(values)):  # any NaN/inf (or a sum beyond 1e308) is garbage
         return _invalid_result(Status.INVALID_INPUT)
     try:
         out = _solve(model, values[0:5], values[5:10], values[10:15],
@@ -239,12 +241,14 @@ def _upu_leg_wrench(model: Model, motion: kin.PlatformMotion,
     theta4 about w) (spec 3). From Pdot_1 = ldot s + l omega2 x s with
     omega2 = theta1dot u1 + theta2dot u2:
     theta1dot = Pdot_1 . (u1 x s) / (l c^2), theta2dot = Pdot_1 . (u2 x s) / l,
-    c^2 = 1 - (u1 . s)^2, and theta3dot = u2 . omega_B - theta2dot. The bodies' generalized
+    c^2 = 1 - (u1 . s)^2, and theta3dot = u2 . omega_B - theta2dot. The accelerations
+    follow from Pddot_1 the same way: with q = alpha2 x s,
+    theta2ddot = q . (u2 x s), theta1ddot = (q . (u1 x s)
+    + theta1dot theta2dot (u1 . s) s . (u1 x u2)) / c^2. The bodies' generalized
     forces tau_1, tau_2, tau_3, tau_l (paper eq. 47) map back through these rates.
     """
     g, u1, s, l = model.gravity, model.upu_base_axis, leg.n, leg.length
     inv_l = 1.0 / l
-    d1 = scale(s, l)
     u2 = kin.upu_inner_axis(model, leg)
     cs = dot(u1, s)
     inv_c2 = 1.0 / (1.0 - cs * cs)
@@ -258,9 +262,11 @@ def _upu_leg_wrench(model: Model, motion: kin.PlatformMotion,
     # alpha2 x s = (a_P1 - lddot s - 2 ldot omega2 x s) / l - omega2 x (omega2 x s)
     q = sub(scale(sub(axpy(-leg.length_dd, s, leg.a_p), scale(s_d, 2.0 * leg.length_d)),
                   inv_l), centripetal)
-    th1_dd = dot(q, u1xs) * inv_c2
-    th2_dd = dot(q, u2xs)
+    # alpha2 = theta1ddot u1 + theta2ddot u2 + theta1dot theta2dot u1 x u2; its part
+    # normal to s is s x q. Projected on u2 (normal to s and u1) and on u1:
     u1xu2 = cross(u1, u2)
+    th2_dd = dot(q, u2xs)
+    th1_dd = (dot(q, u1xs) + th1_d * th2_d * cs * dot(s, u1xu2)) * inv_c2
     alpha2 = add3(scale(u1, th1_dd), scale(u2, th2_dd), scale(u1xu2, th1_d * th2_d))
     s_dd = add(cross(alpha2, s), centripetal)
     # Platform U joint: omega_B = omega2 + theta3dot u2 + theta4dot w.
@@ -270,24 +276,20 @@ def _upu_leg_wrench(model: Model, motion: kin.PlatformMotion,
     omega4 = sub(motion.omega, scale(w, th4_d))
     th3_dd = dot(u2, sub(sub(motion.omega_d, alpha2), scale(cross(motion.omega, w), th4_d)))
     alpha4 = add3(alpha2, scale(u2, th3_dd), scale(cross(omega2, u2), th3_d))
-    # Body wrenches (gravity + inertia) about their CoMs.
-    b1, b2, b3, b4 = (model.upu_base_cross, model.upu_cylinder, model.upu_piston,
-                      model.upu_platform_cross)
-    frame1 = (u1, u2, u1xu2)
-    frame23 = (cross(u2, s), u2, s)
-    frame4 = (w, u2, cross(w, u2))
-    m1 = _inertial_moment(frame1, b1.inertia, scale(u1, th1_d), scale(u1, th1_dd))
-    m2 = _inertial_moment(frame23, b2.inertia, omega2, alpha2)
-    m3 = _inertial_moment(frame23, b3.inertia, omega2, alpha2)
-    m4 = _inertial_moment(frame4, b4.inertia, omega4, alpha4)
+    # Body wrenches (gravity + inertia) about their CoMs. Bodies 2 and 3 share frame and
+    # motion, so their moments use the summed inertia. Body 1 turns about u1 only (its
+    # body x axis), so its share of tau_1 is -(I alpha_1 + omega_1 x I omega_1) . u1
+    # = -Ixx theta1ddot.
+    b2, b3, b4 = model.upu_cylinder, model.upu_piston, model.upu_platform_cross
+    m23 = _inertial_moment((cross(u2, s), u2, s), model.upu_rod_inertia, omega2, alpha2)
+    m4 = _inertial_moment((w, u2, cross(w, u2)), b4.inertia, omega4, alpha4)
     f2 = _body_force(b2, g, scale(s_dd, b2.com_offset))
     f3 = _body_force(b3, g, axpy(-b3.com_offset, s_dd, leg.a_p))
     f4 = _body_force(b4, g, leg.a_p)
-    # Moment about A_1 of bodies 2-4 and the generalized forces.
-    h = add3(add(cross(scale(s, b2.com_offset), f2), m2),
-             add(cross(scale(s, l - b3.com_offset), f3), m3),
-             add(cross(d1, f4), m4))
-    tau1 = dot(add(m1, h), u1)
+    # Moment about A_1 of bodies 2-4 (all CoMs on the leg axis) and generalized forces.
+    lever = add3(scale(f2, b2.com_offset), scale(f3, l - b3.com_offset), scale(f4, l))
+    h = add3(cross(s, lever), m23, m4)
+    tau1 = dot(h, u1) - model.upu_base_cross.inertia[0] * th1_dd
     tau2 = dot(h, u2)
     tau3 = dot(m4, u2)
     tau_l = dot(s, add(f3, f4))
@@ -296,7 +298,7 @@ def _upu_leg_wrench(model: Model, motion: kin.PlatformMotion,
     return force, scale(u2, tau3)
 
 
-@dataclass
+@dataclass(slots=True)
 class _Outputs:
     """The per-sample outputs as generic scalars (floats or (N,) arrays)."""
 
@@ -385,7 +387,7 @@ def _solve_transposed(jac: List[List[Scalar]],
         except np.linalg.LinAlgError:
             return [math.nan] * 5, math.inf
         f = (-(np.array(q) @ inv)).tolist()
-        cond = float(np.abs(mat).sum(axis=0).max() * np.abs(inv).sum(axis=0).max())
+        cond = float(_max(_sum(np.abs(mat), 0)) * _max(_sum(np.abs(inv), 0)))
         return f, cond if math.isfinite(cond) else math.inf
     mat = np.stack([np.stack(row, axis=-1) for row in jac], axis=-2)  # (N, 5, 5)
     finite = np.isfinite(mat).all(axis=(1, 2))
@@ -400,6 +402,9 @@ def _solve_transposed(jac: List[List[Scalar]],
     cond = np.abs(mat).sum(axis=1).max(axis=1) * np.abs(inv).sum(axis=1).max(axis=1)
     cond = np.where(singular | ~np.isfinite(cond), np.inf, cond)
     return list(f.T), cond
+
+
+_sum, _max = np.add.reduce, np.maximum.reduce  # ufunc methods: no wrapper overhead
 
 
 def _inv_each(mats: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
@@ -433,7 +438,8 @@ def _package_single(model: Model, out: _Outputs) -> DynamicsResult:
     """Turn float outputs into a DynamicsResult with Status flags and NaN-masking."""
     dyn_values = [*out.f, *out.upu_moment, out.gamma_dd, *out.ldd]
     finite = all(map(math.isfinite, dyn_values))
-    status = Status(_status(model, out, finite))
+    code = _status(model, out, finite)
+    status = Status.OK if code == 0 else Status(code)
     res = DynamicsResult(
         f=np.array(out.f), f_rigid=np.array(out.f_rigid), tau_c=out.tau_c,
         tau_c_vec=np.array(out.tau_c_vec), upu_moment=np.array(out.upu_moment),
@@ -474,8 +480,12 @@ def _mask_invalid(res: DynamicsResult, status: np.ndarray) -> DynamicsResult:
         return float(out) if out.ndim == 0 else out
 
     fields = {k: nan_where(v, garbage if k in _GEOMETRY_FIELDS else bad)
-              for k, v in res.__dict__.items() if k != 'status'}
+              for k, v in _fields_of(res).items() if k != 'status'}
     return DynamicsResult(**fields, status=status_out)
+
+
+def _fields_of(res: DynamicsResult) -> dict:
+    return {f.name: getattr(res, f.name) for f in dataclasses.fields(res)}
 
 
 def _invalid_result(status: Status) -> DynamicsResult:

@@ -117,7 +117,7 @@ def solve_gamma(model: 'Model', p: Vec3, sa: Scalar, ca: Scalar, sb: Scalar,
     return gamma, ok
 
 
-@dataclass
+@dataclass(slots=True)
 class PlatformMotion:
     """Pose, twist and acceleration of the platform for task state (x, xd, xdd).
 
@@ -208,7 +208,7 @@ def point_motion(motion: PlatformMotion, r: Vec3) -> Tuple[Vec3, Vec3]:
     return vel, acc
 
 
-@dataclass
+@dataclass(slots=True)
 class Leg:
     """Kinematics of one leg k: P_k = p + r, d = P_k - A_k = l n (spec 2).
 
@@ -285,7 +285,7 @@ def _asin(x: Scalar) -> Scalar:
     return math.asin(min(1.0, max(-1.0, x)))
 
 
-@dataclass
+@dataclass(slots=True)
 class TaskState:
     """Task coordinates and their derivatives projected from a platform motion.
 

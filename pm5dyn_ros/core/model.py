@@ -173,6 +173,7 @@ class Model:
     reflected_mass: Tuple[float, ...]  # rotor_inertia * (2 pi / lead)^2, kg
     has_drive_terms: bool  # any friction or rotor inertia (skipped when all zero)
     platform_rotational_inertia: Inertia = field(repr=False)  # platform + flange, {B}
+    upu_rod_inertia: Inertia = field(repr=False)  # UPU cylinder + piston, same frame
     parameters: Mapping[str, ParameterValue] = field(repr=False, compare=False)
 
     @classmethod
@@ -330,6 +331,7 @@ def _build(values: Dict[str, ParameterValue]) -> Model:
     rotor = v['model.actuators.rotor_inertia']
     platform = body('model.platform')
     flange = body('model.upu_flange')
+    cylinder, piston = body('model.upu_cylinder'), body('model.upu_piston')
     model = Model(
         gravity=_triples(v['model.gravity'])[0],
         base_joints=_triples(v['model.geometry.base_joints']),
@@ -347,8 +349,8 @@ def _build(values: Dict[str, ParameterValue]) -> Model:
         ups_cylinder=body('model.ups_cylinder', axisymmetric=True),
         ups_piston=body('model.ups_piston', axisymmetric=True),
         upu_base_cross=body('model.upu_base_cross'),
-        upu_cylinder=body('model.upu_cylinder'),
-        upu_piston=body('model.upu_piston'),
+        upu_cylinder=cylinder,
+        upu_piston=piston,
         upu_platform_cross=body('model.upu_platform_cross'),
         upu_flange=flange,
         viscous=v['model.actuators.viscous'],
@@ -358,6 +360,7 @@ def _build(values: Dict[str, ParameterValue]) -> Model:
         has_drive_terms=any(v[f'model.actuators.{n}'][k] != 0.0 for k in range(NUM_LEGS)
                             for n in ('viscous', 'coulomb', 'rotor_inertia')),
         platform_rotational_inertia=_sum_inertia(platform.inertia, flange.inertia),
+        upu_rod_inertia=_sum_inertia(cylinder.inertia, piston.inertia),
         parameters=dict(values),
     )
     _check_home_pose(model)

@@ -1,0 +1,56 @@
+# Copyright 2026 pm5dyn_ros contributors
+# Licensed under the Apache License, Version 2.0
+"""Shared fixtures: the default model, the independent reference, random valid states."""
+
+import os
+import sys
+from typing import Iterator, Tuple
+
+import numpy as np
+import pytest
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, HERE)
+CONFIG = os.path.join(HERE, '..', 'config', 'pm5dyn.yaml')
+
+import reference_dynamics  # noqa: E402
+
+from pm5dyn_ros.core import Model  # noqa: E402
+
+State = Tuple[np.ndarray, np.ndarray, np.ndarray]
+
+
+@pytest.fixture(scope='session')
+def model() -> Model:
+    """Return the embedded default model (the paper's machine)."""
+    return Model.default()
+
+
+@pytest.fixture(scope='session')
+def ref_model() -> dict:
+    """Return the independent reference's model, read from config/pm5dyn.yaml."""
+    return reference_dynamics.load_reference_model(CONFIG)
+
+
+def random_states(seed: int, count: int) -> Iterator[State]:
+    """Yield random task states spread over the workspace (valid or not)."""
+    rng = np.random.default_rng(seed)
+    for _ in range(count):
+        x = np.array([rng.uniform(-0.2, 0.2), rng.uniform(-0.2, 0.2),
+                      rng.uniform(0.85, 1.2), rng.uniform(-0.35, 0.35),
+                      rng.uniform(-0.35, 0.35)])
+        xd = rng.normal(0.0, [0.3, 0.3, 0.2, 0.6, 0.6])
+        xdd = rng.normal(0.0, [2.0, 2.0, 1.5, 4.0, 4.0])
+        yield x, xd, xdd
+
+
+def random_valid_states(model: Model, seed: int, count: int) -> list:
+    """Return ``count`` random states that the core reports as valid."""
+    from pm5dyn_ros.core import inverse_dynamics
+    out = []
+    for x, xd, xdd in random_states(seed, 20 * count):
+        if inverse_dynamics(model, x, xd, xdd).valid:
+            out.append((x, xd, xdd))
+            if len(out) == count:
+                return out
+    raise AssertionError('could not draw enough valid random states')
