@@ -1,0 +1,137 @@
+# Copyright 2026 pm5dyn_ros contributors
+# Licensed under the Apache License, Version 2.0
+"""The replay's summary: counts, rejection reasons and the extremes of the results."""
+
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import dataclass, field
+from typing import Dict, List, Optional
+
+import numpy as np
+
+from pm5dyn_ros.core import DynamicsResult, Status
+
+#: Status flags in the order that names a rejected sample's reason (the first set wins).
+_REASONS = [
+    (Status.INVALID_INPUT, 'non-finite state or wrench'),
+    (Status.CONSTRAINT_UNSOLVABLE, 'UPU constraint unsolvable'),
+    (Status.STROKE_LIMIT, 'leg outside its stroke'),
+    (Status.SINGULAR, 'near-singular pose'),
+    (Status.NON_FINITE_OUTPUT, 'non-finite output'),
+]
+
+
+def status_reasons(status: np.ndarray) -> Counter:
+    """Return ``{reason: count}`` of the non-zero ``Status`` values in ``status``."""
+    counts: Counter = Counter()
+    left = np.asarray(status, dtype=np.int64)
+    left = left[left != 0]
+    for flag, text in _REASONS:
+        hit = (left & int(flag)) != 0
+        if hit.any():
+            counts[text] += int(hit.sum())
+            left = left[~hit]
+    if left.size:
+        counts['unknown status'] += int(left.size)
+    return counts
+
+
+@dataclass
+class Extreme:
+    """An extreme value, the stamp where it occurred and (if any) the leg (1-based)."""
+
+    value: float = float('nan')
+    stamp_ns: Optional[int] = None
+    leg: Optional[int] = None
+
+    def offer(self, value: float, stamp_ns: int, key: float, leg: Optional[int] = None) -> None:
+        """Keep (value, stamp, leg) when ``key`` beats the current one (ties: earliest)."""
+        if self.stamp_ns is None or key > self._key:
+            self.value, self.stamp_ns, self.leg, self._key = value, stamp_ns, leg, key
+
+    _key: float = float('-inf')
+
+
+@dataclass
+class ReplaySummary:
+    """What a replay read, paired, rejected and computed, and the result extremes."""
+
+    messages: Dict[str, int] = field(default_factory=dict)
+    paired: int = 0
+    dropped_incomplete: int = 0
+    duplicates: int = 0
+    out_of_order: int = 0
+    expired_wrench: int = 0
+    rejected: Counter = field(default_factory=Counter)
+    computed: int = 0
+    first_stamp_ns: Optional[int] = None
+    last_stamp_ns: Optional[int] = None
+    force_peaks: List[Extreme] = field(default_factory=lambda: [Extreme() for _ in range(5)])
+    tau_peak: Extreme = field(default_factory=Extreme)
+    min_margin: Extreme = field(default_factory=Extreme)
+    max_cond: Extreme = field(default_factory=Extreme)
+    error: Optional[str] = None
+
+    @property
+    def rejected_total(self) -> int:
+        """Number of paired samples that were rejected."""
+        return sum(self.rejected.values())
+
+    def add_results(self, stamps_ns: np.ndarray, res: DynamicsResult) -> None:
+        """Account for a chunk of valid results (rows of ``res``) at ``stamps_ns``."""
+        n = len(stamps_ns)
+        if n == 0:
+            return
+        self.computed += n
+        if self.first_stamp_ns is None:
+            self.first_stamp_ns = int(stamps_ns[0])
+        self.last_stamp_ns = int(stamps_ns[-1])
+        for k in range(5):
+            i = int(np.argmax(np.abs(res.f[:, k])))
+            self.force_peaks[k].offer(float(res.f[i, k]), int(stamps_ns[i]),
+                                      abs(float(res.f[i, k])))
+        tau = np.asarray(res.tau_c)
+        i = int(np.argmax(np.abs(tau)))
+        self.tau_peak.offer(float(tau[i]), int(stamps_ns[i]), abs(float(tau[i])))
+        i, leg = np.unravel_index(int(np.argmin(res.stroke_margin)), res.stroke_margin.shape)
+        margin = float(res.stroke_margin[i, leg])
+        self.min_margin.offer(margin, int(stamps_ns[i]), -margin, int(leg) + 1)
+        cond = np.asarray(res.cond)
+        i = int(np.argmax(cond))
+        self.max_cond.offer(float(cond[i]), int(stamps_ns[i]), float(cond[i]))
+
+    def format(self) -> str:
+        """Return the summary as an aligned plain-text table."""
+        rows = [('messages read', '')]
+        rows += [(f'  {topic}', str(n)) for topic, n in sorted(self.messages.items())]
+        rows += [
+            ('samples paired', str(self.paired)),
+            ('samples computed', str(self.computed)),
+            ('samples dropped (incomplete)', str(self.dropped_incomplete)),
+            ('messages ignored (duplicate)', str(self.duplicates)),
+            ('messages ignored (out of order)', str(self.out_of_order)),
+            ('samples rejected', str(self.rejected_total)),
+        ]
+        rows += [(f'  {reason}', str(n)) for reason, n in sorted(self.rejected.items())]
+        if self.expired_wrench:
+            rows.append(('samples with expired wrench (zero used)', str(self.expired_wrench)))
+        if self.computed:
+            for k, peak in enumerate(self.force_peaks):
+                rows.append((f'peak |f{k + 1}|', f'{peak.value:.4f} N at {self._t(peak)}'))
+            rows.append(('peak |tau_c|', f'{self.tau_peak.value:.4f} N m at '
+                         f'{self._t(self.tau_peak)}'))
+            rows.append(('smallest stroke margin', f'{self.min_margin.value:.6f} m (leg '
+                         f'{self.min_margin.leg}) at {self._t(self.min_margin)}'))
+            rows.append(('largest condition number', f'{self.max_cond.value:.4f} at '
+                         f'{self._t(self.max_cond)}'))
+        width = max(len(name) for name, _ in rows)
+        lines = [f'{name:<{width}}  {value}'.rstrip() for name, value in rows]
+        if self.error:
+            lines.append(f'stopped early: {self.error}')
+        return '\n'.join(lines)
+
+    def _t(self, extreme: Extreme) -> str:
+        assert extreme.stamp_ns is not None and self.first_stamp_ns is not None
+        rel = (extreme.stamp_ns - self.first_stamp_ns) * 1e-9
+        return f't = {rel:.6f} s (stamp {extreme.stamp_ns * 1e-9:.9f} s)'

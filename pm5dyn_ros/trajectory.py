@@ -1,0 +1,96 @@
+# Copyright 2026 pm5dyn_ros contributors
+# Licensed under the Apache License, Version 2.0
+"""The paper's circular trajectory and load case as a bag of the node's input topics.
+
+Each sample time t gets a WrenchStamped (the load case, in the platform frame), then the
+PoseStamped, TwistStamped and AccelStamped of the commanded platform motion, all stamped
+``start + t`` and written at that bag time. The platform motion is the core's: gamma and
+its rates from the UPU constraint, the twist and acceleration from the task rates
+(``platform_motion``), so the node's projection recovers the task state exactly.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Optional
+
+import numpy as np
+
+from pm5dyn_ros import messages
+from pm5dyn_ros.bagio import BagWriter, Storage
+from pm5dyn_ros.bagtopics import BagTopics, INPUTS
+from pm5dyn_ros.core import Model, Pm5dynError
+from pm5dyn_ros.core.kinematics import platform_motion
+from pm5dyn_ros.paper import circle_trajectory, DURATION, LOAD_CASES, sample_times
+
+#: Default stamp of the first sample (s); a zero stamp means "unset" to many ROS tools.
+DEFAULT_START = 1.0
+#: Samples converted per step (bounds memory for long trajectories).
+CHUNK = 4096
+
+
+@dataclass(frozen=True)
+class TrajectoryOptions:
+    """What ``write_trajectory_bag`` writes."""
+
+    case: str = 'a'
+    rate: float = 1000.0
+    duration: float = DURATION
+    start: float = DEFAULT_START
+    storage: Storage = Storage.MCAP
+    base_frame: str = 'base_link'
+    platform_frame: str = 'platform'
+
+
+class TrajectoryError(Pm5dynError, ValueError):
+    """The trajectory options are invalid (unknown case, bad rate or duration)."""
+
+
+def write_trajectory_bag(path: Path, options: TrajectoryOptions,
+                         topics: Optional[BagTopics] = None, model: Optional[Model] = None,
+                         force: bool = False,
+                         progress: Optional[Callable[[int, int], None]] = None) -> int:
+    """Write the paper trajectory bag at ``path``; return the number of samples.
+
+    ``progress(done, total)`` is called after each chunk of samples.
+    """
+    if options.case not in LOAD_CASES:
+        raise TrajectoryError(f'unknown load case {options.case!r}; choose from '
+                              + ', '.join(sorted(LOAD_CASES)))
+    try:
+        times = sample_times(options.rate, options.duration)
+    except ValueError as exc:
+        raise TrajectoryError(str(exc))
+    if not np.isfinite(options.start) or options.start < 0.0:
+        raise TrajectoryError(f'start must be a finite time >= 0 s, got {options.start}')
+    topics = topics or BagTopics()
+    model = model or Model.default()
+    load = LOAD_CASES[options.case]
+    start_ns = messages.seconds_to_ns(options.start)
+    with BagWriter(path, options.storage, force=force) as bag:
+        types = messages.MessageTypes.from_rosbags(bag.typestore)
+        for name, msgtype in topics.types(INPUTS).items():
+            bag.add_topic(name, msgtype)
+        wrench_topic = topics['external_wrench']
+        motion_topics = [topics[n] for n in INPUTS[:3]]
+        for first in range(0, times.size, CHUNK):
+            t = times[first:first + CHUNK]
+            motion = platform_motion(model, *(list(a.T) for a in circle_trajectory(t)))
+            rot = np.asarray(motion.rot, dtype=np.float64)
+            p, v, w, a, wd = (np.asarray(c, dtype=np.float64) for c in (
+                motion.p, motion.vel, motion.omega, motion.acc, motion.omega_d))
+            for i in range(t.size):
+                stamp = start_ns + messages.seconds_to_ns(float(t[i]))
+                quat = messages.quaternion_from_matrix(rot[:, :, i])
+                parts = messages.motion_messages(
+                    types, stamp, options.base_frame, tuple(p[:, i]), quat, tuple(v[:, i]),
+                    tuple(w[:, i]), tuple(a[:, i]), tuple(wd[:, i]))
+                wrench = messages.wrench_message(types, stamp, options.platform_frame,
+                                                 load.force, load.moment)
+                bag.write(wrench_topic, stamp, wrench)  # first: it applies to this sample
+                for name, msg in zip(motion_topics, parts):
+                    bag.write(name, stamp, msg)
+            if progress is not None:
+                progress(min(first + CHUNK, times.size), times.size)
+    return int(times.size)
