@@ -314,6 +314,23 @@ def motion_messages(types: MessageTypes, stamp_ns: int, frame_id: str, position:
     return pose, twist, accel
 
 
+def task_messages(types: MessageTypes, model: Any, stamp_ns: int, frame_id: str,
+                  x: Sequence[float], xd: Sequence[float],
+                  xdd: Sequence[float]) -> Tuple[Any, Any, Any]:
+    """Return (PoseStamped, TwistStamped, AccelStamped) of task state (x, xd, xdd).
+
+    x = (X, Y, Z, alpha, beta) and its derivatives; gamma and its rates come from the UPU
+    constraint of ``model`` (spec 3), so the messages are exactly what the node projects
+    back to (x, xd, xdd) with no yaw disagreement.
+    """
+    from pm5dyn_ros.core.kinematics import platform_motion
+
+    m = platform_motion(model, [float(v) for v in x], [float(v) for v in xd],
+                        [float(v) for v in xdd])
+    return motion_messages(types, stamp_ns, frame_id, m.p, quaternion_from_matrix(m.rot),
+                           m.vel, m.omega, m.acc, m.omega_d)
+
+
 def wrench_message(types: MessageTypes, stamp_ns: int, frame_id: str, force: Vec3,
                    torque: Vec3) -> Any:
     """Return a WrenchStamped (force N, torque N m about the origin of ``frame_id``)."""

@@ -1,0 +1,111 @@
+# Copyright 2026 pm5dyn_ros contributors
+# Licensed under the Apache License, Version 2.0
+"""Diagnostics of the dynamics processor: level, summary and key/value fields (ROS-free).
+
+``DiagnosticsReporter.report`` is called about once a second with the processor's
+``ProcessorStats``; the level reflects what happened since the previous report:
+
+* ERROR: a sample or an external wrench was rejected;
+* WARN: a sample was dropped (incomplete), a duplicate or late part arrived, the yaw
+  disagreed with the constraint (warn mode), or an expired wrench was replaced by zero;
+* OK otherwise (``idle`` when no sample was computed).
+
+The values are the totals since start, so a monitor can difference them itself.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+from typing import List, Optional, Tuple
+
+from pm5dyn_ros.pipeline import ProcessorStats
+
+OK, WARN, ERROR = 0, 1, 2
+
+_WARN_FIELDS = (('dropped_incomplete', 'dropped (incomplete)'),
+                ('duplicates', 'duplicate parts'), ('out_of_order', 'late parts'),
+                ('yaw_warnings', 'yaw disagreements'), ('wrench_expired', 'expired wrench'))
+
+
+@dataclass(frozen=True)
+class DiagnosticReport:
+    """One DiagnosticStatus worth of content."""
+
+    level: int
+    message: str
+    values: Tuple[Tuple[str, str], ...]
+
+
+def _number(v: float) -> str:
+    return 'n/a' if isinstance(v, float) and math.isnan(v) else f'{v:.6g}'
+
+
+class DiagnosticsReporter:
+    """Turn successive ``ProcessorStats`` snapshots into ``DiagnosticReport`` s."""
+
+    def __init__(self) -> None:
+        """Start with nothing reported."""
+        self._previous: Optional[ProcessorStats] = None
+
+    def report(self, stats: ProcessorStats) -> DiagnosticReport:
+        """Return the report for ``stats``, judged against the previous call's snapshot."""
+        prev = self._previous
+        self._previous = stats
+
+        def delta(name: str) -> int:
+            now = getattr(stats, name)
+            before = getattr(prev, name) if prev is not None else 0
+            return now - before
+
+        rejected = sum(stats.rejected.values()) - (
+            sum(prev.rejected.values()) if prev else 0)
+        wrench_rejected = sum(stats.wrench_rejected.values()) - (
+            sum(prev.wrench_rejected.values()) if prev else 0)
+        computed = delta('computed')
+        parts: List[str] = []
+        level = OK
+        if rejected or wrench_rejected:
+            level = ERROR
+            if rejected:
+                parts.append(f'{rejected} samples rejected')
+            if wrench_rejected:
+                parts.append(f'{wrench_rejected} external wrenches rejected')
+            parts.append(f'last: {stats.last_rejection}')
+        for name, label in _WARN_FIELDS:
+            n = delta(name)
+            if n:
+                level = max(level, WARN)
+                parts.append(f'{n} {label}')
+        head = f'{computed} samples computed' if computed else 'idle: no sample computed'
+        message = '; '.join([head] + parts)
+        return DiagnosticReport(level, message, self._values(stats))
+
+    @staticmethod
+    def _values(stats: ProcessorStats) -> Tuple[Tuple[str, str], ...]:
+        values: List[Tuple[str, str]] = [
+            ('samples_computed', str(stats.computed)),
+            ('samples_dropped_incomplete', str(stats.dropped_incomplete)),
+            ('samples_rejected', str(sum(stats.rejected.values()))),
+        ]
+        values += [(f'rejected.{k}', str(v)) for k, v in sorted(stats.rejected.items())]
+        values.append(('wrenches_rejected', str(sum(stats.wrench_rejected.values()))))
+        values += [(f'wrench_rejected.{k}', str(v))
+                   for k, v in sorted(stats.wrench_rejected.items())]
+        values += [
+            ('duplicate_parts', str(stats.duplicates)),
+            ('out_of_order_parts', str(stats.out_of_order)),
+            ('yaw_warnings', str(stats.yaw_warnings)),
+            ('wrench_expired', str(stats.wrench_expired)),
+            ('compute_time_p50_us', _number(stats.compute_time_p50_us)),
+            ('compute_time_p99_us', _number(stats.compute_time_p99_us)),
+            ('last_condition_number', _number(stats.last_condition_number)),
+            ('last_min_stroke_margin_m', _number(stats.last_min_stroke_margin)),
+            ('last_min_stroke_margin_leg', str(stats.last_min_stroke_margin_leg or 'n/a')),
+            ('last_rejection', stats.last_rejection),
+            ('last_warning', stats.last_warning),
+        ]
+        return tuple(values)
+
+
+__all__ = ['DiagnosticReport', 'DiagnosticsReporter', 'ERROR', 'OK', 'WARN']
