@@ -66,9 +66,7 @@ def main(argv: List[str]) -> int:
     with tempfile.TemporaryDirectory(prefix='pm5dyn-paper-') as tmp:
         for case in cases:
             bag = Path(tmp) / f'paper_{case}'
-            write_trajectory_bag(bag, TrajectoryOptions(case=case, rate=args.rate,
-                                                        base_frame=options.base_frame,
-                                                        platform_frame=options.platform_frame),
+            write_trajectory_bag(bag, TrajectoryOptions(case=case, rate=args.rate),
                                  model=model)
             png, csv = outputs[case]
             summary = replay(bag, options, ReplayOutputs(csv=csv, plot=png, title=title(case)))

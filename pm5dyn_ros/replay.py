@@ -25,28 +25,21 @@ from pm5dyn_ros.core import inverse_dynamics_batch, Model, WrenchFrame
 from pm5dyn_ros.core.kinematics import task_from_platform
 from pm5dyn_ros.csvout import CsvWriter
 from pm5dyn_ros.pairing import ACCEL, POSE, Sample, StampSynchronizer, TWIST, WrenchTracker
+from pm5dyn_ros.pipeline import PipelineConfig
 from pm5dyn_ros.plots import plot_forces, SeriesRecorder
 from pm5dyn_ros.summary import ReplaySummary, status_reasons
 
 #: Samples computed per batch.
 CHUNK = 4096
-#: Actuator names in the output JointState (legs 1..5).
-JOINT_NAMES = ('leg1', 'leg2', 'leg3', 'leg4', 'leg5')
 
 
 @dataclass(frozen=True)
 class ReplayOptions:
-    """How to pair and compute (the node's parameters that matter offline)."""
+    """How to pair and compute: the model, bag topics and the node's own parameters."""
 
     model: Model = field(default_factory=Model.default)
     topics: BagTopics = field(default_factory=BagTopics)
-    base_frame: str = 'base_link'
-    platform_frame: str = 'platform'
-    joint_names: tuple = JOINT_NAMES
-    stamp_tolerance_ns: int = 0
-    queue_size: int = 10
-    wrench_timeout_ns: int = 100_000_000
-    quaternion_tolerance: float = 1e-3
+    config: PipelineConfig = field(default_factory=PipelineConfig)
     chunk: int = CHUNK
 
 
@@ -94,8 +87,8 @@ class _Sinks:
         self.builder = None
         if bag is not None:
             types = messages.MessageTypes.from_rosbags(bag.typestore)
-            self.builder = messages.OutputBuilder(types, options.joint_names,
-                                                  options.base_frame)
+            self.builder = messages.OutputBuilder(types, options.config.joint_names,
+                                                  options.config.base_frame)
             self.out_topics = [options.topics[n] for n in OUTPUTS]
             for name, msgtype in options.topics.types(OUTPUTS).items():
                 bag.add_topic(name, msgtype)
@@ -135,16 +128,18 @@ def _subset(res: Any, keep: np.ndarray) -> Any:
 class _Computer:
     """Turn paired samples into task states and wrenches, compute, and account for them.
 
-    ADAPTER until the node's pipeline module offers its per-sample preparation (frame
-    checks, projection, wrench frame) to the replay; the rules follow issue 3.
+    ADAPTER: the node's ``pipeline.DynamicsProcessor`` applies these rules (frame ids,
+    wrench frame, yaw rule) one sample at a time with the single-sample core; until it
+    offers a batch entry point, the replay applies the same rules, with the same
+    ``PipelineConfig``, to a chunk computed with the batch core.
     """
 
     def __init__(self, options: ReplayOptions, summary: ReplaySummary, sinks: _Sinks) -> None:
         self.options = options
         self.summary = summary
         self.sinks = sinks
-        self.frames = {options.base_frame: WrenchFrame.BASE,
-                       options.platform_frame: WrenchFrame.PLATFORM}
+        self.frames = {options.config.base_frame: WrenchFrame.BASE,
+                       options.config.platform_frame: WrenchFrame.PLATFORM}
 
     def compute(self, pending: _Pending) -> None:
         """Compute and write every pending sample, then clear ``pending``."""
@@ -168,7 +163,7 @@ class _Computer:
         for part in (sample.pose, sample.twist, sample.accel):
             if isinstance(part, messages.MessageError):
                 return part.code.replace('_', ' ')
-            if part.frame_id != self.options.base_frame:
+            if part.frame_id != self.options.config.base_frame:
                 return 'unknown frame_id'
         if wrench is not None and wrench.frame_id not in self.frames:
             return 'unknown wrench frame_id'
@@ -204,6 +199,18 @@ class _Computer:
         status = np.asarray(res.status, dtype=np.int64)
         self.summary.rejected.update(status_reasons(status))
         ok = status == 0
+        cfg = self.options.config
+        d_gamma = (np.asarray(task.gamma_cmd) - res.gamma + np.pi) % (2.0 * np.pi) - np.pi
+        d_rate = np.asarray(task.gamma_d_cmd) - res.gamma_d
+        yaw_bad = ok & ((np.abs(d_gamma) > cfg.yaw_tolerance)
+                        | (np.abs(d_rate) > cfg.yaw_rate_tolerance))
+        if yaw_bad.any():
+            if cfg.strict_yaw:
+                self.summary.rejected['yaw disagrees with the UPU constraint (strict)'] += int(
+                    yaw_bad.sum())
+                ok &= ~yaw_bad
+            else:
+                self.summary.yaw_warnings += int(yaw_bad.sum())
         valid = _subset(res, ok)
         self.summary.add_results(stamps[ok], valid)
         self.sinks.write(stamps[ok], times[ok], x[ok], valid)
@@ -304,13 +311,14 @@ def _run(reader: BagReader, wanted: Dict[str, str], options: ReplayOptions,
     kinds = {topics['desired_pose']: POSE, topics['desired_twist']: TWIST,
              topics['desired_accel']: ACCEL}
     wrench_topic = topics['external_wrench']
-    sync = StampSynchronizer(options.stamp_tolerance_ns, options.queue_size)
-    tracker = WrenchTracker(options.wrench_timeout_ns)
+    cfg = options.config
+    sync = StampSynchronizer(messages.seconds_to_ns(cfg.sync_tolerance), cfg.queue_size)
+    tracker = WrenchTracker(messages.seconds_to_ns(cfg.wrench_timeout))
     computer = _Computer(options, summary, sinks)
     pending = _Pending()
     counts = {name: 0 for name in wanted}
     summary.messages = counts
-    tol = options.quaternion_tolerance
+    tol = cfg.quaternion_tolerance
     convert = {POSE: lambda m: messages.pose_from_msg(m, tol),
                TWIST: messages.twist_from_msg, ACCEL: messages.accel_from_msg}
     done = 0

@@ -13,6 +13,7 @@ from pm5dyn_ros.bagio import CorruptBagError, Storage
 from pm5dyn_ros.bagtopics import BagTopics
 from pm5dyn_ros.cli import ExitCode, run
 from pm5dyn_ros.core import Model
+from pm5dyn_ros.pipeline import ConfigError, PipelineConfig
 from pm5dyn_ros.progress import Progress
 from pm5dyn_ros.replay import replay, ReplayOptions, ReplayOutputs
 
@@ -23,7 +24,7 @@ DEFAULT_SUFFIX = '_feedforward'
 
 def parser() -> argparse.ArgumentParser:
     """Return the command-line parser."""
-    d = ReplayOptions
+    d = PipelineConfig()
     p = argparse.ArgumentParser(
         prog=PROG, description='Read the dynamics node\'s input topics from a rosbag2 bag, '
         'pair them as the node does, compute the actuator forces and the UPU constraint '
@@ -47,11 +48,12 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument('--base-frame', default=d.base_frame, help='base frame id (%(default)s)')
     p.add_argument('--platform-frame', default=d.platform_frame,
                    help='platform frame id (%(default)s)')
-    p.add_argument('--stamp-tolerance', type=float, default=0.0, metavar='S',
-                   help='pairing tolerance of the stamps in s (0: exact)')
-    p.add_argument('--wrench-timeout', type=float, default=d.wrench_timeout_ns * 1e-9,
-                   metavar='S', help='age in s after which a wrench no longer applies '
-                   '(%(default)g)')
+    p.add_argument('--sync-tolerance', type=float, default=d.sync_tolerance, metavar='S',
+                   help='pairing tolerance of the stamps in s (%(default)g: exact)')
+    p.add_argument('--wrench-timeout', type=float, default=d.wrench_timeout, metavar='S',
+                   help='age in s after which a wrench no longer applies (%(default)g)')
+    p.add_argument('--strict-yaw', action='store_true',
+                   help='reject samples whose yaw disagrees with the UPU constraint')
     p.add_argument('--force', action='store_true', help='overwrite existing outputs')
     return p
 
@@ -60,14 +62,16 @@ def main(argv: List[str]) -> int:
     """Parse ``argv``, replay the bag and print the summary."""
     p = parser()
     args = p.parse_args(argv)
-    if args.stamp_tolerance < 0 or args.wrench_timeout < 0:
-        p.error('--stamp-tolerance and --wrench-timeout must be >= 0')
+    try:
+        config = PipelineConfig().updated({
+            'base_frame': args.base_frame, 'platform_frame': args.platform_frame,
+            'sync_tolerance': args.sync_tolerance, 'wrench_timeout': args.wrench_timeout,
+            'strict_yaw': args.strict_yaw})
+    except ConfigError as exc:
+        p.error(str(exc))
     model = Model.from_yaml(args.params) if args.params else Model.default()
-    options = ReplayOptions(
-        model=model, topics=BagTopics().remapped(args.topics), base_frame=args.base_frame,
-        platform_frame=args.platform_frame,
-        stamp_tolerance_ns=int(round(args.stamp_tolerance * 1e9)),
-        wrench_timeout_ns=int(round(args.wrench_timeout * 1e9)))
+    options = ReplayOptions(model=model, topics=BagTopics().remapped(args.topics),
+                            config=config)
     bag = None
     if not args.no_bag:
         bag = args.output or args.in_bag.with_name(args.in_bag.name + DEFAULT_SUFFIX)

@@ -63,6 +63,7 @@ class ReplaySummary:
     duplicates: int = 0
     out_of_order: int = 0
     expired_wrench: int = 0
+    yaw_warnings: int = 0
     rejected: Counter = field(default_factory=Counter)
     computed: int = 0
     first_stamp_ns: Optional[int] = None
@@ -114,6 +115,9 @@ class ReplaySummary:
             ('samples rejected', str(self.rejected_total)),
         ]
         rows += [(f'  {reason}', str(n)) for reason, n in sorted(self.rejected.items())]
+        if self.yaw_warnings:
+            rows.append(('samples with yaw off the constraint (constrained used)',
+                         str(self.yaw_warnings)))
         if self.expired_wrench:
             rows.append(('samples with expired wrench (zero used)', str(self.expired_wrench)))
         if self.computed:

@@ -22,6 +22,7 @@ from pm5dyn_ros.bagio import BagWriter, Storage
 from pm5dyn_ros.bagtopics import BagTopics, INPUTS
 from pm5dyn_ros.core import Model, Pm5dynError
 from pm5dyn_ros.core.kinematics import platform_motion
+from pm5dyn_ros.pipeline import PipelineConfig
 from pm5dyn_ros.paper import circle_trajectory, DURATION, LOAD_CASES, sample_times
 
 #: Default stamp of the first sample (s); a zero stamp means "unset" to many ROS tools.
@@ -39,8 +40,8 @@ class TrajectoryOptions:
     duration: float = DURATION
     start: float = DEFAULT_START
     storage: Storage = Storage.MCAP
-    base_frame: str = 'base_link'
-    platform_frame: str = 'platform'
+    base_frame: str = PipelineConfig.base_frame
+    platform_frame: str = PipelineConfig.platform_frame
 
 
 class TrajectoryError(Pm5dynError, ValueError):
