@@ -133,14 +133,21 @@ def inverse_dynamics(model: Model, x: Sequence[float], xd: Sequence[float],
               *map(float, moment)]
     if len(values) != 21:
         raise ValueError('x, xd, xdd need 5 numbers each; force and moment 3 each')
-    if not math.isfinite(sum(values)):  # any NaN/inf (or a sum beyond 1e308) is garbage
+    # A finite sum proves every value finite (the cheap test); else check one by one.
+    if not math.isfinite(sum(values)) and not all(map(math.isfinite, values)):
         return _invalid_result(Status.INVALID_INPUT)
     try:
         out = _solve(model, values[0:5], values[5:10], values[10:15],
                      values[15:18], values[18:21], frame)
         return _package_single(model, out)
     except (ZeroDivisionError, ValueError, OverflowError):
-        return _invalid_result(Status.NON_FINITE_OUTPUT)
+        # A degenerate pose (e.g. gimbal lock): IEEE arithmetic in the batch path flags
+        # it exactly as a batch would.
+        row = np.array(values)[None, :]
+        batch = inverse_dynamics_batch(model, row[:, 0:5], row[:, 5:10], row[:, 10:15],
+                                       row[:, 15:18], row[:, 18:21], frame)
+        return DynamicsResult(**{k: v[0] for k, v in _fields_of(batch).items()
+                                 if k != 'status'}, status=Status(int(batch.status[0])))
 
 
 def inverse_dynamics_batch(model: Model, x: np.ndarray, xd: np.ndarray, xdd: np.ndarray,
@@ -399,6 +406,7 @@ def _solve_transposed(jac: List[List[Scalar]],
         inv, singular = _inv_each(safe)
         singular |= ~finite
     f = -np.einsum('njk,nj->nk', inv, np.stack(q, axis=-1))
+    f[singular] = np.nan  # as the float path: no force from a singular Jacobian
     cond = np.abs(mat).sum(axis=1).max(axis=1) * np.abs(inv).sum(axis=1).max(axis=1)
     cond = np.where(singular | ~np.isfinite(cond), np.inf, cond)
     return list(f.T), cond
@@ -421,17 +429,24 @@ def _inv_each(mats: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
 
 
 def _status(model: Model, out: _Outputs, finite_out: Scalar) -> Scalar:
-    """Return the Status flags of every sample as ints (float path) or an int array."""
-    batch = kin.is_batch(out.cond)
-    flag = (lambda c, v: np.where(c, int(v), 0)) if batch else (lambda c, v: int(v) if c else 0)
+    """Return the Status flags of every sample as ints (float path) or an int array.
+
+    Where the UPU chain is not solvable every other output is meaningless, so that flag
+    stands alone.
+    """
     worst = out.stroke_margin[0]
     for m in out.stroke_margin[1:]:
         worst = kin.minimum(worst, m)
-    cond = out.cond
-    return (flag(~out.solvable if batch else not out.solvable, Status.CONSTRAINT_UNSOLVABLE)
-            | flag(worst < 0.0, Status.STROKE_LIMIT)
-            | flag(cond > model.max_condition_number, Status.SINGULAR)
-            | flag(~finite_out if batch else not finite_out, Status.NON_FINITE_OUTPUT))
+    if kin.is_batch(out.cond):
+        code = (np.where(worst < 0.0, int(Status.STROKE_LIMIT), 0)
+                | np.where(out.cond > model.max_condition_number, int(Status.SINGULAR), 0)
+                | np.where(finite_out, 0, int(Status.NON_FINITE_OUTPUT)))
+        return np.where(out.solvable, code, int(Status.CONSTRAINT_UNSOLVABLE))
+    if not out.solvable:
+        return int(Status.CONSTRAINT_UNSOLVABLE)
+    return ((int(Status.STROKE_LIMIT) if worst < 0.0 else 0)
+            | (int(Status.SINGULAR) if out.cond > model.max_condition_number else 0)
+            | (0 if finite_out else int(Status.NON_FINITE_OUTPUT)))
 
 
 def _package_single(model: Model, out: _Outputs) -> DynamicsResult:

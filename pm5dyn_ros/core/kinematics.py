@@ -23,8 +23,9 @@ if TYPE_CHECKING:  # pragma: no cover
     from pm5dyn_ros.core.model import Model
 
 HALF_PI = 0.5 * math.pi
-#: 1 - (u1 . s)^2 below this: the UPU base U joint is at its gimbal-lock singularity.
-UPU_GIMBAL_TOL = 1e-8
+#: 1 - (u1 . s)^2 = sin^2(angle between u1 and the UPU leg) below sin^2(1 deg): the UPU
+#: base U joint is at gimbal lock, where its joint rates grow as 1 / sin^2.
+UPU_GIMBAL_TOL = math.sin(math.radians(1.0)) ** 2
 
 
 def is_batch(x: Scalar) -> bool:

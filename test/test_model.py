@@ -1,0 +1,125 @@
+# Copyright 2026 pm5dyn_ros contributors
+# Licensed under the Apache License, Version 2.0
+"""Model building from parameters and YAML, and its validation messages."""
+
+import math
+import os
+
+import pytest
+import yaml
+
+from pm5dyn_ros.core import Model, ModelError, PARAMETERS
+from pm5dyn_ros.core.model import flatten_parameters
+
+CONFIG = os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', 'config',
+                      'pm5dyn.yaml')
+
+
+def test_config_file_equals_embedded_default() -> None:
+    """config/pm5dyn.yaml holds exactly the embedded default, every parameter listed."""
+    with open(CONFIG) as f:
+        params = yaml.safe_load(f)['dynamics_node']['ros__parameters']
+    flat = {k: v for k, v in flatten_parameters(params).items() if k.startswith('model.')}
+    assert set(flat) == set(PARAMETERS)
+    for name, spec in PARAMETERS.items():
+        value = flat[name]
+        expected = spec.default
+        if isinstance(expected, tuple):
+            assert all(isinstance(v, float) for v in value), f'{name}: write floats for ROS'
+            assert tuple(value) == pytest.approx(expected, abs=1e-15), name
+        else:
+            assert isinstance(value, float), f'{name}: write a float for ROS'
+            assert value == pytest.approx(expected, abs=1e-15), name
+    assert Model.from_yaml(CONFIG) == Model.default()
+
+
+def test_default_is_the_spec_machine() -> None:
+    """Spot checks of spec sections 2-4."""
+    m = Model.default()
+    assert m.base_joints[1] == pytest.approx((0.55 * math.cos(math.radians(72)),
+                                              0.55 * math.sin(math.radians(72)), 0.0))
+    assert m.platform_joints[2] == pytest.approx((0.30 * math.cos(math.radians(110)),
+                                                  0.30 * math.sin(math.radians(110)), 0.0))
+    assert m.platform.mass == 105.85 and m.ups_piston.com_offset == 0.44
+    assert m.upu_piston.inertia[:3] == (0.600, 0.600, 0.0018)
+    assert m.gravity == (0.0, 0.0, -9.81)
+
+
+def test_partial_override_and_round_trip() -> None:
+    """Unlisted parameters keep their defaults; to_parameters round-trips."""
+    m = Model.from_parameters({'model.platform.mass': 120.0})
+    assert m.platform.mass == 120.0 and m.ups_cylinder.mass == 26.0
+    assert Model.from_parameters(m.to_parameters()) == m
+
+
+@pytest.mark.parametrize('key', ['dynamics_node', '/dynamics_node', '/**', '/ns/dynamics_node'])
+def test_yaml_node_keys(tmp_path, key: str) -> None:
+    """The parameters file may use the node name, a namespace or the wildcard."""
+    path = tmp_path / 'p.yaml'
+    path.write_text(yaml.safe_dump({key: {'ros__parameters': {
+        'model': {'platform': {'mass': 99.0}}, 'other_param': 3}}}))
+    assert Model.from_yaml(path).platform.mass == 99.0
+
+
+def test_yaml_errors(tmp_path) -> None:
+    """Unreadable or wrong files get a ModelError naming the file."""
+    with pytest.raises(ModelError, match='cannot read'):
+        Model.from_yaml(tmp_path / 'missing.yaml')
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text('other_node:\n  ros__parameters: {}\n')
+    with pytest.raises(ModelError, match='no "dynamics_node: ros__parameters:"'):
+        Model.from_yaml(bad)
+    bad.write_text('[1, 2]')
+    with pytest.raises(ModelError, match='not a ROS 2 parameters file'):
+        Model.from_yaml(bad)
+
+
+I6 = 'model.platform.inertia'
+
+
+@pytest.mark.parametrize('name, value, message', [
+    ('model.platfrom.mass', 1.0, 'unknown parameter'),
+    ('model.platform.mass', 0.0, 'must be > 0'),
+    ('model.platform.mass', -3.0, 'must be > 0'),
+    ('model.platform.mass', math.nan, 'must be finite'),
+    ('model.platform.mass', 'heavy', 'expected a number'),
+    ('model.platform.mass', True, 'expected a number'),
+    ('model.gravity', (0.0, -9.81), 'expected 3 numbers, got 2'),
+    ('model.gravity', (0.0, math.inf, 0.0), 'finite'),
+    ('model.gravity', 'down', 'expected a list of 3 numbers'),
+    (I6, (1.0, 1.0, -1.0, 0.0, 0.0, 0.0), 'not positive definite'),
+    (I6, (1.0, 1.0, 3.0, 0.0, 0.0, 0.0), 'triangle inequality'),
+    (I6, (1.0, 1.0, 1.0, 2.0, 0.0, 0.0), 'not positive definite'),
+    ('model.ups_cylinder.inertia', (1.2, 1.22, 0.05, 0.0, 0.0, 0.0), 'axisymmetric'),
+    ('model.ups_piston.inertia', (0.5, 0.5, 0.05, 0.01, 0.0, 0.0), 'axisymmetric'),
+    ('model.geometry.upu_base_axis', (0.0, 0.0, 0.0), 'unit vector'),
+    ('model.geometry.upu_platform_axis', (1.0, 1.0, 0.0), 'unit vector'),
+    ('model.geometry.stroke_min', (0.9, 0.9, 1.5, 0.9, 0.9), 'leg 3: stroke_min 1.5 >= '),
+    ('model.geometry.stroke_max', (1.4, 1.4, 1.4, 1.4, 0.95), 'leg 5 length'),
+    ('model.geometry.home_pose', (0.0, 0.0, 1.6, 0.0, 0.0), 'outside its stroke'),
+    ('model.geometry.max_condition_number', 20.0, 'near-singular'),
+    ('model.geometry.max_condition_number', 0.5, 'must be >= 1.0'),
+    ('model.actuators.screw_lead', (0.01, 0.0, 0.01, 0.01, 0.01), 'must be > 0'),
+    ('model.actuators.viscous', (0.0, -1.0, 0.0, 0.0, 0.0), 'must be >= 0.0'),
+    ('model.ups_cylinder.com_offset', -0.1, 'must be >= 0.0'),
+])
+def test_invalid_parameters_are_rejected_with_name_and_value(name, value, message) -> None:
+    """Each invalid parameter raises ModelError naming the parameter and the value."""
+    with pytest.raises(ModelError, match=message) as err:
+        Model.from_parameters({name: value})
+    assert err.value.parameter.startswith('model.')
+    assert repr(err.value.parameter) in str(err.value)
+
+
+def test_model_is_immutable() -> None:
+    """The model cannot be changed after validation."""
+    m = Model.default()
+    with pytest.raises(AttributeError):
+        m.max_condition_number = 5.0  # type: ignore[misc]
+    assert isinstance(m.base_joints, tuple) and isinstance(m.platform.inertia, tuple)
+
+
+def test_every_parameter_is_documented() -> None:
+    """Every parameter has a unit and a description (for the docs and ROS descriptors)."""
+    for spec in PARAMETERS.values():
+        assert spec.unit and spec.description and spec.name.startswith('model.')
