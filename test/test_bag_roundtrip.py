@@ -1,0 +1,131 @@
+# Copyright 2026 pm5dyn_ros contributors
+# Licensed under the Apache License, Version 2.0
+"""pm5dyn-trajectory -> pm5dyn-replay -> output bag, compared with the batch core."""
+
+import os
+from pathlib import Path
+import sys
+
+import numpy as np
+import pytest
+
+from pm5dyn_ros.bagio import BagReader
+from pm5dyn_ros.core import inverse_dynamics_batch, Model, WrenchFrame
+from pm5dyn_ros.messages import stamp_to_ns
+from pm5dyn_ros.paper import circle_trajectory, LOAD_CASES, sample_times
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+
+from offline_helpers import run_module  # noqa: E402
+
+RATE = 200.0
+START = 1.0
+
+
+def read_outputs(bag: Path) -> dict:
+    """Return {topic: [(bag time, msg)]} of the output bag."""
+    out: dict = {}
+    with BagReader(bag) as reader:
+        for m in reader.messages(reader.topics()):
+            out.setdefault(m.topic, []).append((m.time_ns, m.msg))
+    return out
+
+
+@pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
+@pytest.mark.parametrize('case', ['a', 'b'])
+def test_round_trip_matches_batch_core(tmp_path: Path, storage: str, case: str) -> None:
+    in_bag, out_bag = tmp_path / 'in', tmp_path / 'out'
+    r = run_module('trajectory_cli', in_bag, '--case', case, '--rate', RATE,
+                   '--storage', storage)
+    assert r.returncode == 0, r.stderr
+    r = run_module('replay_cli', in_bag, '-o', out_bag)
+    assert r.returncode == 0, r.stderr
+    assert (out_bag / 'metadata.yaml').is_file()
+    t = sample_times(RATE)
+    x, xd, xdd = circle_trajectory(t)
+    load = LOAD_CASES[case]
+    n = len(t)
+    ref = inverse_dynamics_batch(Model.default(), x, xd, xdd, np.tile(load.force, (n, 1)),
+                                 np.tile(load.moment, (n, 1)), WrenchFrame.PLATFORM)
+    assert np.all(ref.status == 0)
+    out = read_outputs(out_bag)
+    assert sorted(out) == ['/feedforward/forces', '/feedforward/joint_state',
+                           '/feedforward/upu_constraint_torque',
+                           '/feedforward/upu_constraint_torque_scalar']
+    assert all(len(v) == n for v in out.values())
+    stamps = np.array([stamp_to_ns(m.header.stamp) for _, m in out['/feedforward/joint_state']])
+    expected = np.round((START + t) * 1e9).astype(np.int64)
+    np.testing.assert_array_equal(stamps, expected)
+    np.testing.assert_array_equal([tm for tm, _ in out['/feedforward/forces']], expected)
+    forces = np.array([m.data for _, m in out['/feedforward/forces']])
+    js = out['/feedforward/joint_state']
+    np.testing.assert_allclose(forces, ref.f, rtol=1e-9, atol=1e-7)
+    np.testing.assert_allclose([m.effort for _, m in js], ref.f, rtol=1e-9, atol=1e-7)
+    np.testing.assert_allclose([m.position for _, m in js], ref.l, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose([m.velocity for _, m in js], ref.ld, rtol=1e-9, atol=1e-12)
+    tau = np.array([m.data for _, m in out['/feedforward/upu_constraint_torque_scalar']])
+    np.testing.assert_allclose(tau, ref.tau_c, rtol=1e-9, atol=1e-8)
+    vec = np.array([(m.vector.x, m.vector.y, m.vector.z)
+                    for _, m in out['/feedforward/upu_constraint_torque']])
+    np.testing.assert_allclose(vec, ref.tau_c_vec, rtol=1e-9, atol=1e-8)
+    assert 'samples computed' in r.stdout and str(n) in r.stdout
+
+
+def test_replay_is_deterministic(tmp_path: Path) -> None:
+    in_bag = tmp_path / 'in'
+    assert run_module('trajectory_cli', in_bag, '--case', 'c', '--rate', RATE).returncode == 0
+    for k in (1, 2):
+        r = run_module('replay_cli', in_bag, '-o', tmp_path / f'out{k}', '--csv',
+                       tmp_path / f'{k}.csv')
+        assert r.returncode == 0, r.stderr
+    assert (tmp_path / '1.csv').read_bytes() == (tmp_path / '2.csv').read_bytes()
+    a, b = read_outputs(tmp_path / 'out1'), read_outputs(tmp_path / 'out2')
+    assert a.keys() == b.keys()
+    for topic in a:
+        assert [(t, repr(m)) for t, m in a[topic]] == [(t, repr(m)) for t, m in b[topic]]
+
+
+def test_truncated_bag_keeps_what_was_computed(tmp_path: Path) -> None:
+    in_bag = tmp_path / 'in'
+    # long enough for several 1 MiB mcap chunks, so the cut leaves whole chunks before it
+    r = run_module('trajectory_cli', in_bag, '--case', 'a', '--duration', 12.0)
+    assert r.returncode == 0, r.stderr
+    mcap = next(in_bag.glob('*.mcap'))
+    data = mcap.read_bytes()
+    mcap.write_bytes(data[:len(data) // 2])
+    r = run_module('replay_cli', in_bag, '-o', tmp_path / 'out', '--csv', tmp_path / 'o.csv')
+    assert r.returncode == 4
+    assert 'corrupt or truncated' in r.stderr and 'messages were read' in r.stderr
+    assert 'Traceback' not in r.stderr
+    rows = (tmp_path / 'o.csv').read_text().splitlines()[1:]
+    assert 1000 < len(rows) < 12001
+    out = read_outputs(tmp_path / 'out')
+    assert len(out['/feedforward/forces']) == len(rows)
+
+
+def test_bad_samples_are_rejected_and_the_rest_computed(tmp_path: Path) -> None:
+    from pm5dyn_ros.bagio import BagWriter, Storage
+    from pm5dyn_ros.replay import replay, ReplayOptions, ReplayOutputs
+    src, bad = tmp_path / 'in', tmp_path / 'bad'
+    assert run_module('trajectory_cli', src, '--case', 'a', '--rate', RATE).returncode == 0
+    with BagReader(src) as reader, BagWriter(bad, Storage.MCAP) as writer:
+        for topic, msgtype in reader.topics().items():
+            writer.add_topic(topic, msgtype)
+        poses = 0
+        for m in reader.messages(reader.topics()):
+            if m.topic == '/desired_pose':
+                poses += 1
+                if poses == 10:
+                    m.msg.pose.position.x = float('nan')
+                elif poses == 20:
+                    m.msg.pose.orientation.w = 0.0
+                elif poses == 30:
+                    m.msg.pose.position.z = 5.0  # far outside the strokes
+            writer.write(m.topic, m.time_ns, m.msg)
+    summary = replay(bad, ReplayOptions(), ReplayOutputs(csv=tmp_path / 'o.csv'))
+    n = len(sample_times(RATE))
+    assert summary.paired == n
+    assert summary.rejected_total == 3
+    assert summary.computed == n - 3
+    assert summary.rejected['leg outside its stroke'] == 1
+    assert len((tmp_path / 'o.csv').read_text().splitlines()) == n - 3 + 1

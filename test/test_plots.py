@@ -1,0 +1,89 @@
+# Copyright 2026 pm5dyn_ros contributors
+# Licensed under the Apache License, Version 2.0
+"""pm5dyn-paper's figures and CSVs: valid PNGs, the columns, and the t = 0 symmetry."""
+
+import csv
+import os
+from pathlib import Path
+import struct
+import sys
+
+import numpy as np
+import pytest
+
+from pm5dyn_ros.csvout import COLUMNS
+from pm5dyn_ros.plots import DPI, FIGSIZE, SeriesRecorder
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+
+from offline_helpers import run_module  # noqa: E402
+
+RATE = 100
+
+
+def png_size(path: Path) -> tuple:
+    """Return (width, height) of a PNG, checking its signature and IHDR chunk."""
+    data = path.read_bytes()
+    assert data[:8] == b'\x89PNG\r\n\x1a\n'
+    length, kind = struct.unpack('>I4s', data[8:16])
+    assert kind == b'IHDR' and length == 13
+    assert data[-8:-4] == b'IEND'
+    return struct.unpack('>II', data[16:24])
+
+
+@pytest.fixture(scope='module')
+def paper(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp('paper')
+    r = run_module('paper_cli', '--out', out, '--rate', RATE)
+    assert r.returncode == 0, r.stderr
+    return out
+
+
+def read_csv(path: Path) -> tuple:
+    with path.open(newline='') as f:
+        rows = list(csv.reader(f))
+    return rows[0], np.array(rows[1:], dtype=np.float64)
+
+
+@pytest.mark.parametrize('case', ['a', 'b', 'c'])
+def test_png_and_csv(paper: Path, case: str) -> None:
+    assert png_size(paper / f'paper_{case}.png') == (int(FIGSIZE[0] * DPI),
+                                                     int(FIGSIZE[1] * DPI))
+    header, data = read_csv(paper / f'paper_{case}.csv')
+    assert header == COLUMNS
+    assert header[:2] == ['stamp_s', 't_s'] and header[-2:] == ['tau_c_Nm', 'cond']
+    assert [h for h in header if h.startswith('f')] == ['f1_N', 'f2_N', 'f3_N', 'f4_N', 'f5_N']
+    assert data.shape == (int(np.pi * RATE) + 1, len(COLUMNS))
+    assert np.all(np.isfinite(data))
+    np.testing.assert_allclose(np.diff(data[:, 1]), 1.0 / RATE, atol=1e-9)
+
+
+def test_case_a_symmetry_at_t0(paper: Path) -> None:
+    header, data = read_csv(paper / 'paper_a.csv')
+    row = dict(zip(header, data[0]))
+    assert row['t_s'] == 0.0
+    assert row['f2_N'] == pytest.approx(row['f5_N'], rel=1e-9)
+    assert row['f3_N'] == pytest.approx(row['f4_N'], rel=1e-9)
+    assert row['f2_N'] != pytest.approx(row['f3_N'], rel=1e-3)  # not trivially equal
+    assert row['tau_c_Nm'] == pytest.approx(0.0, abs=1e-6)
+    later = dict(zip(header, data[len(data) // 8]))
+    assert later['f2_N'] != pytest.approx(later['f5_N'], rel=1e-3)
+
+
+def test_paper_outputs_are_byte_identical(paper: Path, tmp_path: Path) -> None:
+    r = run_module('paper_cli', '--out', tmp_path, '--rate', RATE, '--cases', 'b')
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / 'paper_b.csv').read_bytes() == (paper / 'paper_b.csv').read_bytes()
+    assert (tmp_path / 'paper_b.png').read_bytes() == (paper / 'paper_b.png').read_bytes()
+
+
+def test_series_recorder_is_bounded_and_even() -> None:
+    rec = SeriesRecorder(cap=1000)
+    for start in range(0, 100_000, 777):
+        t = np.arange(start, min(start + 777, 100_000), dtype=np.float64)
+        rec.add(t, np.column_stack([t] * 5), -t)
+    t, f, tau = rec.arrays()
+    assert 500 <= len(t) <= 1000
+    assert len(np.unique(np.diff(t))) == 1 and t[0] == 0.0
+    np.testing.assert_array_equal(f[:, 4], t)
+    np.testing.assert_array_equal(tau, -t)
