@@ -22,7 +22,7 @@ State = Tuple[np.ndarray, np.ndarray, np.ndarray]
 
 @pytest.fixture(scope='session')
 def model() -> Model:
-    """Return the embedded default model (the paper's machine)."""
+    """Return the embedded default: the paper's machine."""
     return Model.default()
 
 

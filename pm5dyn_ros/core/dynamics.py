@@ -85,7 +85,7 @@ class DynamicsResult:
 
     @property
     def valid(self) -> Union[bool, np.ndarray]:
-        """True where the sample is valid (status 0)."""
+        """Return True where the status is 0, i.e. the outputs are usable."""
         if isinstance(self.status, np.ndarray):
             return self.status == 0
         return self.status == Status.OK
@@ -254,8 +254,8 @@ def _upu_leg_wrench(model: Model, motion: kin.PlatformMotion,
     + theta1dot theta2dot (u1 . s) s . (u1 x u2)) / c^2. The bodies' generalized
     forces tau_1, tau_2, tau_3, tau_l (paper eq. 47) map back through these rates.
     """
-    g, u1, s, l = model.gravity, model.upu_base_axis, leg.n, leg.length
-    inv_l = 1.0 / l
+    g, u1, s, length = model.gravity, model.upu_base_axis, leg.n, leg.length
+    inv_l = 1.0 / length
     u2 = kin.upu_inner_axis(model, leg)
     cs = dot(u1, s)
     inv_c2 = 1.0 / (1.0 - cs * cs)
@@ -294,7 +294,8 @@ def _upu_leg_wrench(model: Model, motion: kin.PlatformMotion,
     f3 = _body_force(b3, g, axpy(-b3.com_offset, s_dd, leg.a_p))
     f4 = _body_force(b4, g, leg.a_p)
     # Moment about A_1 of bodies 2-4 (all CoMs on the leg axis) and generalized forces.
-    lever = add3(scale(f2, b2.com_offset), scale(f3, l - b3.com_offset), scale(f4, l))
+    lever = add3(scale(f2, b2.com_offset), scale(f3, length - b3.com_offset),
+                 scale(f4, length))
     h = add3(cross(s, lever), m23, m4)
     tau1 = dot(h, u1) - model.upu_base_cross.inertia[0] * th1_dd
     tau2 = dot(h, u2)

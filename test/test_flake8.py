@@ -1,0 +1,30 @@
+# Copyright 2026 pm5dyn_ros contributors
+# Licensed under the Apache License, Version 2.0
+"""Code style: ament_flake8 under ROS 2; the same check with plain flake8 elsewhere."""
+
+import os
+import subprocess
+import sys
+
+import pytest
+
+ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), '..')
+
+
+@pytest.mark.flake8
+@pytest.mark.linter
+def test_flake8() -> None:
+    """No flake8 errors in the package, tests, launch files and benchmarks."""
+    try:
+        from ament_flake8.main import main_with_errors
+    except ImportError:
+        pytest.importorskip('flake8')
+        proc = subprocess.run(
+            [sys.executable, '-m', 'flake8', '--max-line-length', '99',
+             '--extend-ignore', 'W503', 'pm5dyn_ros', 'test', 'launch', 'benchmarks',
+             'setup.py'], cwd=ROOT, capture_output=True, text=True)
+        assert proc.returncode == 0, 'flake8 found:\n' + proc.stdout + proc.stderr
+        return
+    rc, errors = main_with_errors(argv=[])
+    assert rc == 0, 'Found %d code style errors / warnings:\n' % len(errors) + \
+        '\n'.join(errors)

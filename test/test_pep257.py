@@ -1,0 +1,31 @@
+# Copyright 2026 pm5dyn_ros contributors
+# Licensed under the Apache License, Version 2.0
+"""Docstrings: ament_pep257 under ROS 2; pydocstyle with ament's defaults elsewhere."""
+
+import os
+import subprocess
+import sys
+
+import pytest
+
+ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), '..')
+# ament_pep257's defaults: the pep257 convention, missing docstrings not reported.
+AMENT_IGNORES = 'D100,D101,D102,D103,D104,D105,D106,D107'
+
+
+@pytest.mark.linter
+@pytest.mark.pep257
+def test_pep257() -> None:
+    """No pep257 docstring errors in the package and the tests."""
+    try:
+        from ament_pep257.main import main
+    except ImportError:
+        pytest.importorskip('pydocstyle')
+        proc = subprocess.run(
+            [sys.executable, '-m', 'pydocstyle', '--convention', 'pep257', '--add-ignore',
+             AMENT_IGNORES, 'pm5dyn_ros',
+             'test', 'launch', 'benchmarks'], cwd=ROOT, capture_output=True, text=True)
+        assert proc.returncode == 0, 'pydocstyle found:\n' + proc.stdout + proc.stderr
+        return
+    rc = main(argv=['.', 'test'])
+    assert rc == 0, 'Found code style errors / warnings'
