@@ -19,7 +19,7 @@ setup(
         (os.path.join('share', package_name, 'config'), glob('config/*.yaml')),
         (os.path.join('share', package_name, 'launch'), glob('launch/*.launch.py')),
     ],
-    install_requires=['setuptools', 'numpy', 'PyYAML'],
+    install_requires=['setuptools', 'numpy', 'PyYAML', 'rosbags>=0.10', 'matplotlib'],
     zip_safe=True,
     maintainer='pm5dyn_ros maintainers',
     maintainer_email='maintainers@pm5dyn-ros.invalid',
@@ -27,6 +27,10 @@ setup(
     license='Apache-2.0',
     extras_require={'test': ['pytest']},
     entry_points={
-        'console_scripts': [],
+        'console_scripts': [
+            'pm5dyn-trajectory = pm5dyn_ros.trajectory_cli:entry',
+            'pm5dyn-replay = pm5dyn_ros.replay_cli:entry',
+            'pm5dyn-paper = pm5dyn_ros.paper_cli:entry',
+        ],
     },
 )
