@@ -31,6 +31,8 @@ setup(
             'pm5dyn-trajectory = pm5dyn_ros.trajectory_cli:entry',
             'pm5dyn-replay = pm5dyn_ros.replay_cli:entry',
             'pm5dyn-paper = pm5dyn_ros.paper_cli:entry',
+            'dynamics_node = pm5dyn_ros.dynamics_node:main',
+            'trajectory_publisher = pm5dyn_ros.trajectory_publisher:main',
         ],
     },
 )

@@ -427,11 +427,12 @@ class DynamicsProcessor:
 
     def _note_geometry(self, res: DynamicsResult) -> None:
         margin = res.stroke_margin
-        if np.isfinite(res.cond) and np.all(np.isfinite(margin)):
+        leg = int(margin.argmin())  # the first NaN, if any: then not finite below
+        smallest, cond = float(margin[leg]), float(res.cond)
+        if math.isfinite(smallest) and math.isfinite(cond):
             c = self._counters
-            leg = int(np.argmin(margin))
-            c.last_condition_number = float(res.cond)
-            c.last_min_stroke_margin = float(margin[leg])
+            c.last_condition_number = cond
+            c.last_min_stroke_margin = smallest
             c.last_min_stroke_margin_leg = leg + 1
 
     def _record_time(self, ns: int) -> None:

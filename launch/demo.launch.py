@@ -1,0 +1,38 @@
+# Copyright 2026 pm5dyn_ros contributors
+# Licensed under the Apache License, Version 2.0
+"""The whole chain: the paper's circle (trajectory_publisher) into the dynamics node.
+
+``ros2 launch pm5dyn_ros demo.launch.py load_case:=b rate:=1000.0``; watch
+``ros2 topic echo /feedforward/forces`` and ``ros2 topic echo /diagnostics``.
+"""
+
+import os
+
+from ament_index_python.packages import get_package_share_directory
+from launch import LaunchDescription
+from launch.actions import DeclareLaunchArgument, IncludeLaunchDescription
+from launch.launch_description_sources import PythonLaunchDescriptionSource
+from launch.substitutions import LaunchConfiguration
+from launch_ros.actions import Node
+
+
+def generate_launch_description() -> LaunchDescription:
+    """Return the demo: dynamics.launch.py plus the trajectory publisher."""
+    share = get_package_share_directory('pm5dyn_ros')
+    args = [
+        DeclareLaunchArgument('load_case', default_value='a',
+                              description='paper load case a, b or c'),
+        DeclareLaunchArgument('rate', default_value='1000.0',
+                              description='trajectory sample rate [Hz]'),
+        DeclareLaunchArgument('namespace', default_value='',
+                              description='namespace of both nodes'),
+    ]
+    dynamics = IncludeLaunchDescription(
+        PythonLaunchDescriptionSource(os.path.join(share, 'launch', 'dynamics.launch.py')),
+        launch_arguments={'namespace': LaunchConfiguration('namespace')}.items())
+    publisher = Node(
+        package='pm5dyn_ros', executable='trajectory_publisher', name='trajectory_publisher',
+        namespace=LaunchConfiguration('namespace'), output='screen',
+        parameters=[{'load_case': LaunchConfiguration('load_case'),
+                     'rate': LaunchConfiguration('rate')}])
+    return LaunchDescription(args + [dynamics, publisher])

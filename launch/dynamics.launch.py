@@ -1,0 +1,39 @@
+# Copyright 2026 pm5dyn_ros contributors
+# Licensed under the Apache License, Version 2.0
+"""Launch the dynamics node with a params file, a namespace and the forces remap.
+
+``ros2 launch pm5dyn_ros dynamics.launch.py forces_topic:=/effort_controller/commands``
+feeds a ros2_control forward-command / joint-group-effort controller directly.
+"""
+
+import os
+
+from ament_index_python.packages import get_package_share_directory
+from launch import LaunchDescription
+from launch.actions import DeclareLaunchArgument
+from launch.substitutions import LaunchConfiguration
+from launch_ros.actions import Node
+
+
+def generate_launch_description() -> LaunchDescription:
+    """Return the launch description (see the launch arguments for the options)."""
+    default_params = os.path.join(get_package_share_directory('pm5dyn_ros'), 'config',
+                                  'pm5dyn.yaml')
+    args = [
+        DeclareLaunchArgument('params_file', default_value=default_params,
+                              description='ROS 2 parameters file with the model'),
+        DeclareLaunchArgument('namespace', default_value='',
+                              description='namespace of the node and its relative topics'),
+        DeclareLaunchArgument('forces_topic', default_value='feedforward/forces',
+                              description='remap of feedforward/forces, e.g. '
+                                          '/<controller>/commands'),
+        DeclareLaunchArgument('log_level', default_value='info',
+                              description='log level of the node'),
+    ]
+    node = Node(
+        package='pm5dyn_ros', executable='dynamics_node', name='dynamics_node',
+        namespace=LaunchConfiguration('namespace'), output='screen',
+        parameters=[LaunchConfiguration('params_file')],
+        remappings=[('feedforward/forces', LaunchConfiguration('forces_topic'))],
+        arguments=['--ros-args', '--log-level', LaunchConfiguration('log_level')])
+    return LaunchDescription(args + [node])
