@@ -1,0 +1,63 @@
+# Copyright 2026 pm5dyn_ros contributors
+# Licensed under the Apache License, Version 2.0
+"""Replay speed: a 10-minute 1 kHz paper-trajectory bag (600 000 samples) through replay.
+
+Run from the repository root: ``python3 benchmarks/bench_replay.py [--duration 600]``.
+Writing the input bag is not timed; the replay is timed with an output bag, and again
+with an output bag plus CSV. Prints samples, seconds, microseconds per sample, sizes and
+the peak resident memory.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+import resource
+import sys
+import tempfile
+import time
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from pm5dyn_ros.bagio import Storage  # noqa: E402
+from pm5dyn_ros.replay import replay, ReplayOptions, ReplayOutputs  # noqa: E402
+from pm5dyn_ros.trajectory import TrajectoryOptions, write_trajectory_bag  # noqa: E402
+
+
+def size_mb(path: Path) -> float:
+    """Return the size of a file or folder in MB."""
+    files = [path] if path.is_file() else list(path.rglob('*'))
+    return sum(f.stat().st_size for f in files if f.is_file()) / 1e6
+
+
+def main() -> None:
+    """Write the bag, time the replays and print the figures."""
+    p = argparse.ArgumentParser(description=__doc__)
+    p.add_argument('--duration', type=float, default=600.0, help='bag length in s (600)')
+    p.add_argument('--storage', choices=[s.value for s in Storage], default='mcap')
+    args = p.parse_args()
+    with tempfile.TemporaryDirectory(prefix='pm5dyn-bench-') as tmp:
+        bag = Path(tmp) / 'in'
+        t0 = time.perf_counter()
+        n = write_trajectory_bag(bag, TrajectoryOptions(case='b', rate=1000.0,
+                                                        duration=args.duration,
+                                                        storage=Storage(args.storage)))
+        print(f'input bag: {n} samples, {args.storage}, {size_mb(bag):.1f} MB, written in '
+              f'{time.perf_counter() - t0:.1f} s (not timed below)')
+        runs = [('output bag', ReplayOutputs(bag=Path(tmp) / 'out1')),
+                ('output bag + CSV', ReplayOutputs(bag=Path(tmp) / 'out2',
+                                                   csv=Path(tmp) / 'out2.csv'))]
+        for label, outputs in runs:
+            t0 = time.perf_counter()
+            summary = replay(bag, ReplayOptions(), outputs)
+            dt = time.perf_counter() - t0
+            extra = f', CSV {size_mb(outputs.csv):.1f} MB' if outputs.csv else ''
+            print(f'replay ({label}): {summary.computed} samples in {dt:.1f} s = '
+                  f'{dt / summary.computed * 1e6:.1f} us/sample; output bag '
+                  f'{size_mb(outputs.bag):.1f} MB{extra}')
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    print(f'peak resident memory: {peak:.0f} MB')
+
+
+if __name__ == '__main__':
+    main()
