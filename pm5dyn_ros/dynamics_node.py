@@ -137,7 +137,7 @@ class DynamicsNode(Node):
 
     @property
     def processor(self) -> DynamicsProcessor:
-        """The message-to-force processor (model, config, statistics)."""
+        """Return the DynamicsProcessor in use: model, config and statistics."""
         return self._processor
 
     def _declare_model_parameters(self) -> Dict[str, Any]:

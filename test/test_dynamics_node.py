@@ -1,0 +1,120 @@
+# Copyright 2026 pm5dyn_ros contributors
+# Licensed under the Apache License, Version 2.0
+"""The live node under rclpy: outputs equal the core, runtime parameter changes.
+
+Skips where rclpy is missing. DDS discovery is restricted to this host.
+"""
+
+import os
+import time
+
+import numpy as np
+import pytest
+
+os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+rclpy = pytest.importorskip('rclpy')
+
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
+
+from pm5dyn_ros import paper  # noqa: E402
+from pm5dyn_ros.core import inverse_dynamics_batch, Model, WrenchFrame  # noqa: E402
+from pm5dyn_ros.dynamics_node import DynamicsNode  # noqa: E402
+from pm5dyn_ros.messages import (  # noqa: E402
+    MessageTypes, stamp_to_ns, task_messages, wrench_message,
+)
+
+QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE,
+                 history=HistoryPolicy.KEEP_LAST)
+
+
+@pytest.fixture
+def ros():
+    rclpy.init()
+    node = DynamicsNode()
+    client = rclpy.create_node('pm5dyn_test_client')
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    executor.add_node(client)
+    yield node, client, executor
+    executor.shutdown()
+    client.destroy_node()
+    node.destroy_node()
+    rclpy.try_shutdown()
+
+
+def _spin_until(executor, predicate, timeout=10.0):
+    deadline = time.monotonic() + timeout
+    while not predicate() and time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.05)
+    return predicate()
+
+
+def test_paper_samples_give_core_forces(ros):
+    node, client, executor = ros
+    types = MessageTypes.from_ros()
+    pubs = {name: client.create_publisher(cls, name, QOS) for name, cls in (
+        ('desired_pose', types.PoseStamped), ('desired_twist', types.TwistStamped),
+        ('desired_accel', types.AccelStamped), ('external_wrench', types.WrenchStamped))}
+    forces, states, scalars = [], [], []
+    client.create_subscription(types.Float64MultiArray, 'feedforward/forces', forces.append,
+                               QOS)
+    client.create_subscription(types.JointState, 'feedforward/joint_state', states.append,
+                               QOS)
+    client.create_subscription(types.Float64, 'feedforward/upu_constraint_torque_scalar',
+                               scalars.append, QOS)
+    assert _spin_until(executor, lambda: all(p.get_subscription_count() for p in
+                                             pubs.values()))
+    times = paper.sample_times(4.0)[:5]
+    x, xd, xdd = paper.circle_trajectory(times)
+    load = paper.LOAD_CASES['b']
+    model = Model.default()
+    n = len(times)
+    ref = inverse_dynamics_batch(model, x, xd, xdd, np.tile(load.force, (n, 1)),
+                                 np.tile(load.moment, (n, 1)), WrenchFrame.PLATFORM)
+    for i, t in enumerate(times):
+        stamp = 1_000_000_000 + int(round(t * 1e9))
+        pubs['external_wrench'].publish(wrench_message(types, stamp, 'platform', load.force,
+                                                       load.moment))
+        executor.spin_once(timeout_sec=0.01)
+        pose, twist, accel = task_messages(types, model, stamp, 'base', x[i], xd[i], xdd[i])
+        pubs['desired_pose'].publish(pose)
+        pubs['desired_twist'].publish(twist)
+        pubs['desired_accel'].publish(accel)
+        assert _spin_until(executor, lambda: len(states) > i and len(forces) > i
+                           and len(scalars) > i)
+    for i in range(n):
+        np.testing.assert_allclose(forces[i].data, ref.f[i], rtol=1e-9, atol=1e-9)
+        np.testing.assert_allclose(states[i].position, ref.l[i], rtol=1e-12)
+        assert stamp_to_ns(states[i].header.stamp) == 1_000_000_000 + int(
+            round(times[i] * 1e9))
+        assert scalars[i].data == pytest.approx(ref.tau_c[i], abs=1e-9)
+    assert node.processor.stats().computed == n
+
+
+def test_runtime_parameter_change_accepted_and_refused(ros):
+    node, _, _ = ros
+    result = node.set_parameters([Parameter('model.platform.mass', value=120.0)])[0]
+    assert result.successful
+    assert node.processor.model.platform.mass == 120.0
+    result = node.set_parameters([Parameter('model.platform.mass', value=-1.0)])[0]
+    assert not result.successful and 'model.platform.mass' in result.reason
+    assert node.processor.model.platform.mass == 120.0  # running model untouched
+    result = node.set_parameters([Parameter('model.ups_cylinder.inertia',
+                                            value=[1.0, 2.0, 0.033, 0.0, 0.0, 0.0])])[0]
+    assert not result.successful and 'axisymmetric' in result.reason
+    result = node.set_parameters([Parameter('model.geometry.stroke_max',
+                                            value=[1.5] * 5)])[0]
+    assert not result.successful  # read-only: the machine's build
+    result = node.set_parameters([Parameter('strict_yaw', value=True)])[0]
+    assert result.successful and node.processor.config.strict_yaw
+
+
+def test_descriptors_name_units_and_read_only(ros):
+    node, _, _ = ros
+    desc = node.describe_parameter('model.platform.mass')
+    assert 'kg' in desc.description and not desc.read_only
+    assert desc.floating_point_range[0].from_value == 0.0
+    assert node.describe_parameter('model.geometry.base_joints').read_only
+    assert node.describe_parameter('qos_depth').read_only
