@@ -222,22 +222,30 @@ def _ups_leg_force(model: Model, leg: kin.Leg) -> Vec3:
 
     The leg does not spin (spec 4): omega_k = n x ndot, alpha_k = n x nddot, both
     perpendicular to n, so for an axisymmetric body I omega = I_t omega and the
-    gyroscopic term vanishes: the moment is -I_t alpha_k. The cylinder CoM moves as
-    l_U ndot, the piston CoM as v_P - l_S ndot, and omega_k = n x v_P / l, so by the
-    transposed velocity map the equivalent force is
-    (l_U / l) F_c_perp + (n . F_s) n + (1 - l_S / l) F_s_perp + (M_c + M_s) x n / l.
+    gyroscopic term vanishes (eqs. 41, 44): the moment is -I_t alpha_k. The cylinder CoM
+    moves as l_U ndot, the piston CoM as v_P - l_S ndot, and omega_k = n x v_P / l, so by
+    the transposed velocity map the equivalent force is
+    (l_U / l) F_c_perp + (1 - l_S / l) F_s_perp + (n . F_s) n + (M_c + M_s) x n / l,
+    where (M_c + M_s) x n = -(I_tc + I_ts) nddot_perp. Written as G - (n . G - n . F_s) n
+    with G = (l_U / l) F_c + (1 - l_S / l) F_s - (I_t / l) nddot.
     """
-    cyl, pis, g = model.ups_cylinder, model.ups_piston, model.gravity
-    n, inv_l = leg.n, 1.0 / leg.length
-    alpha = cross(n, leg.n_dd)
-    f_c = _body_force(cyl, g, scale(leg.n_dd, cyl.com_offset))
-    f_s = _body_force(pis, g, axpy(-pis.com_offset, leg.n_dd, leg.a_p))
-    moment = scale(alpha, -(cyl.inertia[0] + pis.inertia[0]))
-    along = dot(n, f_s)
-    wc = cyl.com_offset * inv_l
-    ws = 1.0 - pis.com_offset * inv_l
-    tangential = add(scale(perp(f_c, n), wc), scale(perp(f_s, n), ws))
-    return add3(tangential, scale(n, along), scale(cross(moment, n), inv_l))
+    cyl, pis = model.ups_cylinder, model.ups_piston
+    gx, gy, gz = model.gravity
+    nx, ny, nz = leg.n
+    hx, hy, hz = leg.n_dd
+    apx, apy, apz = leg.a_p
+    inv_l = 1.0 / leg.length
+    mc, lu = cyl.mass, cyl.com_offset
+    ms, lsc = pis.mass, pis.com_offset
+    fcx, fcy, fcz = mc * (gx - lu * hx), mc * (gy - lu * hy), mc * (gz - lu * hz)
+    fsx = ms * (gx - apx + lsc * hx)
+    fsy = ms * (gy - apy + lsc * hy)
+    fsz = ms * (gz - apz + lsc * hz)
+    wc, ws, wi = lu * inv_l, 1.0 - lsc * inv_l, model.ups_transverse_inertia * inv_l
+    gx_, gy_, gz_ = (wc * fcx + ws * fsx - wi * hx, wc * fcy + ws * fsy - wi * hy,
+                     wc * fcz + ws * fsz - wi * hz)
+    sigma = nx * (gx_ - fsx) + ny * (gy_ - fsy) + nz * (gz_ - fsz)
+    return (gx_ - sigma * nx, gy_ - sigma * ny, gz_ - sigma * nz)
 
 
 def _upu_leg_wrench(model: Model, motion: kin.PlatformMotion,

@@ -229,20 +229,42 @@ class Leg:
 
 
 def leg_kinematics(model: 'Model', motion: PlatformMotion) -> List[Leg]:
-    """Return the five legs' kinematics (leg 1 is the UPU leg)."""
+    """Return the five legs' kinematics (leg 1 is the UPU leg).
+
+    Written out component by component: this is the per-sample hot path, and explicit
+    scalar arithmetic costs a fraction of tuple helpers (same formulas as ``Leg``:
+    v_P = pdot + omega x r, a_P = pddot + omegadot x r + omega x (omega x r)).
+    """
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = motion.rot
+    px, py, pz = motion.p
+    vx, vy, vz = motion.vel
+    ax, ay, az = motion.acc
+    wx, wy, wz = motion.omega
+    ex, ey, ez = motion.omega_d
     legs = []
-    for k in range(5):
-        r = motion.r1 if k == 0 else _rotate(motion.rot, model.platform_joints[k])
-        d = sub(add(motion.p, r), model.base_joints[k])
-        length = norm(d)
+    for (bx, by, bz), (qx, qy, qz) in zip(model.platform_joints, model.base_joints):
+        rx = r00 * bx + r01 * by + r02 * bz
+        ry = r10 * bx + r11 * by + r12 * bz
+        rz = r20 * bx + r21 * by + r22 * bz
+        dx, dy, dz = px + rx - qx, py + ry - qy, pz + rz - qz
+        length = (dx * dx + dy * dy + dz * dz) ** 0.5
         inv_l = 1.0 / length
-        n = scale(d, inv_l)
-        v_p, a_p = point_motion(motion, r)
-        ld = dot(n, v_p)
-        ldd = dot(n, a_p) + (dot(v_p, v_p) - ld * ld) * inv_l
-        n_d = scale(perp(v_p, n), inv_l)
-        n_dd = scale(sub(axpy(-ldd, n, a_p), scale(n_d, 2.0 * ld)), inv_l)
-        legs.append(Leg(r, n, length, ld, ldd, v_p, a_p, n_d, n_dd))
+        nx, ny, nz = dx * inv_l, dy * inv_l, dz * inv_l
+        cx, cy, cz = wy * rz - wz * ry, wz * rx - wx * rz, wx * ry - wy * rx  # omega x r
+        upx, upy, upz = vx + cx, vy + cy, vz + cz
+        apx = ax + ey * rz - ez * ry + wy * cz - wz * cy
+        apy = ay + ez * rx - ex * rz + wz * cx - wx * cz
+        apz = az + ex * ry - ey * rx + wx * cy - wy * cx
+        ld = nx * upx + ny * upy + nz * upz
+        ldd = (nx * apx + ny * apy + nz * apz
+               + (upx * upx + upy * upy + upz * upz - ld * ld) * inv_l)
+        ndx, ndy, ndz = (upx - nx * ld) * inv_l, (upy - ny * ld) * inv_l, (upz - nz * ld) * inv_l
+        two_ld = 2.0 * ld
+        legs.append(Leg((rx, ry, rz), (nx, ny, nz), length, ld, ldd, (upx, upy, upz),
+                        (apx, apy, apz), (ndx, ndy, ndz),
+                        ((apx - ldd * nx - two_ld * ndx) * inv_l,
+                         (apy - ldd * ny - two_ld * ndy) * inv_l,
+                         (apz - ldd * nz - two_ld * ndz) * inv_l)))
     return legs
 
 

@@ -174,6 +174,7 @@ class Model:
     has_drive_terms: bool  # any friction or rotor inertia (skipped when all zero)
     platform_rotational_inertia: Inertia = field(repr=False)  # platform + flange, {B}
     upu_rod_inertia: Inertia = field(repr=False)  # UPU cylinder + piston, same frame
+    ups_transverse_inertia: float = field(repr=False)  # UPS cylinder + piston Ixx
     parameters: Mapping[str, ParameterValue] = field(repr=False, compare=False)
 
     @classmethod
@@ -332,6 +333,8 @@ def _build(values: Dict[str, ParameterValue]) -> Model:
     platform = body('model.platform')
     flange = body('model.upu_flange')
     cylinder, piston = body('model.upu_cylinder'), body('model.upu_piston')
+    ups_cylinder = body('model.ups_cylinder', axisymmetric=True)
+    ups_piston = body('model.ups_piston', axisymmetric=True)
     model = Model(
         gravity=_triples(v['model.gravity'])[0],
         base_joints=_triples(v['model.geometry.base_joints']),
@@ -346,8 +349,8 @@ def _build(values: Dict[str, ParameterValue]) -> Model:
         max_condition_number=float(v['model.geometry.max_condition_number']),
         platform=platform,
         platform_com=_triples(v['model.platform.com'])[0],
-        ups_cylinder=body('model.ups_cylinder', axisymmetric=True),
-        ups_piston=body('model.ups_piston', axisymmetric=True),
+        ups_cylinder=ups_cylinder,
+        ups_piston=ups_piston,
         upu_base_cross=body('model.upu_base_cross'),
         upu_cylinder=cylinder,
         upu_piston=piston,
@@ -361,6 +364,7 @@ def _build(values: Dict[str, ParameterValue]) -> Model:
                             for n in ('viscous', 'coulomb', 'rotor_inertia')),
         platform_rotational_inertia=_sum_inertia(platform.inertia, flange.inertia),
         upu_rod_inertia=_sum_inertia(cylinder.inertia, piston.inertia),
+        ups_transverse_inertia=ups_cylinder.inertia[0] + ups_piston.inertia[0],
         parameters=dict(values),
     )
     _check_home_pose(model)
