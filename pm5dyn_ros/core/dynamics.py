@@ -29,7 +29,7 @@ from pm5dyn_ros.core.errors import (
 )
 from pm5dyn_ros.core.model import Body, Model
 from pm5dyn_ros.core.vec3 import (
-    add, add3, axpy, cross, dot, frame_inertia_times, norm, perp, Scalar, scale, sub, Vec3,
+    add, add3, axpy, cross, dot, frame_inertia_times, norm, Scalar, scale, sub, Vec3,
 )
 
 
@@ -52,6 +52,9 @@ class Status(enum.IntFlag):
 
 
 ArrayOrFloat = Union[np.ndarray, float]
+#: Samples per pass of the batch path: (N,) temporaries of 64 KiB stay in cache, and
+#: memory stays bounded for any N.
+BATCH_CHUNK = 8192
 _GARBAGE_FLAGS = int(Status.INVALID_INPUT | Status.CONSTRAINT_UNSOLVABLE
                      | Status.NON_FINITE_OUTPUT)
 _GEOMETRY_FIELDS = ('l', 'ld', 'ldd', 'stroke_margin', 'cond')
@@ -175,9 +178,15 @@ def inverse_dynamics_batch(model: Model, x: np.ndarray, xd: np.ndarray, xdd: np.
         xdd[bad_input] = 0.0
         force = np.where(bad_input[:, None], 0.0, force)
         moment = np.where(bad_input[:, None], 0.0, moment)
+    parts = []
     with np.errstate(all='ignore'):
-        res = _package_batch(model, _solve(model, list(x.T), list(xd.T), list(xdd.T),
-                                           list(force.T), list(moment.T), frame))
+        for start in range(0, max(n, 1), BATCH_CHUNK):
+            cols = [list(np.ascontiguousarray(a[start:start + BATCH_CHUNK].T))
+                    for a in (x, xd, xdd, force, moment)]
+            parts.append(_package_batch(model, _solve(model, *cols, frame)))
+    res = parts[0] if len(parts) == 1 else DynamicsResult(**{
+        f.name: np.concatenate([getattr(p, f.name) for p in parts])
+        for f in dataclasses.fields(DynamicsResult)})
     if bad_input.any():
         res = _mask_invalid(res, np.where(bad_input, int(Status.INVALID_INPUT), res.status))
     return res

@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING, List, Sequence, Tuple
 import numpy as np
 
 from pm5dyn_ros.core.vec3 import (
-    add, axpy, cross, dot, Mat3, norm, perp, Scalar, scale, sub, Vec3,
+    add, axpy, cross, dot, Mat3, norm, Scalar, scale, sub, Vec3,
 )
 
 if TYPE_CHECKING:  # pragma: no cover
