@@ -412,7 +412,7 @@ def _solve_transposed(jac: List[List[Scalar]],
         except np.linalg.LinAlgError:
             return [math.nan] * 5, math.inf
         f = (-(np.array(q) @ inv)).tolist()
-        cond = float(_max(_sum(np.abs(mat), 0)) * _max(_sum(np.abs(inv), 0)))
+        cond = float(_max(_sum(np.abs(mat), 0))) * float(_max(_sum(np.abs(inv), 0)))
         return f, cond if math.isfinite(cond) else math.inf
     mat = np.stack([np.stack(row, axis=-1) for row in jac], axis=-2)  # (N, 5, 5)
     finite = np.isfinite(mat).all(axis=(1, 2))
