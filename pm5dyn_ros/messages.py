@@ -21,7 +21,8 @@ from __future__ import annotations
 import array
 from dataclasses import dataclass
 import math
-from typing import Any, Callable, Optional, Sequence, Tuple
+import operator
+from typing import Any, Callable, List, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -79,6 +80,18 @@ def _array_floats(values: np.ndarray) -> array.array:
     return array.array('d', np.ascontiguousarray(values, dtype=np.float64).tobytes())
 
 
+def _numpy_rows(values: np.ndarray) -> List[np.ndarray]:
+    """Return the rows of an (N, k) array as N float64[] values for rosbags (one copy)."""
+    return list(np.array(values, dtype=np.float64))
+
+
+def _array_rows(values: np.ndarray) -> List[array.array]:
+    """Return the rows of an (N, k >= 1) array as N array.array('d') for rclpy (one copy)."""
+    a = np.ascontiguousarray(values, dtype=np.float64)
+    raw, step = a.tobytes(), a.itemsize * a.shape[1]
+    return [array.array('d', raw[k:k + step]) for k in range(0, len(raw), step)]
+
+
 @dataclass(frozen=True)
 class MessageTypes:
     """The message classes the builders use, plus how to fill a float64[] field."""
@@ -108,7 +121,11 @@ class MessageTypes:
     DiagnosticArray: Any
     DiagnosticStatus: Any
     KeyValue: Any
+    Transform: Any
+    MultiDOFJointTrajectory: Any
+    MultiDOFJointTrajectoryPoint: Any
     float_array: Callable[[np.ndarray], Any]
+    float_rows: Callable[[np.ndarray], List[Any]]
 
     @classmethod
     def from_rosbags(cls, typestore: Any = None) -> 'MessageTypes':
@@ -118,7 +135,7 @@ class MessageTypes:
             typestore = get_typestore(Stores.ROS2_JAZZY)
         t = typestore.types
         return cls(**{name: t[path] for name, path in _TYPE_PATHS.items()},
-                   float_array=_numpy_floats)
+                   float_array=_numpy_floats, float_rows=_numpy_rows)
 
     @classmethod
     def from_ros(cls) -> 'MessageTypes':
@@ -128,7 +145,7 @@ class MessageTypes:
         for name, path in _TYPE_PATHS.items():
             package, _, type_name = path.split('/')
             classes[name] = getattr(importlib.import_module(f'{package}.msg'), type_name)
-        return cls(**classes, float_array=_array_floats)
+        return cls(**classes, float_array=_array_floats, float_rows=_array_rows)
 
 
 _TYPE_PATHS = {
@@ -157,6 +174,9 @@ _TYPE_PATHS = {
     'DiagnosticArray': 'diagnostic_msgs/msg/DiagnosticArray',
     'DiagnosticStatus': 'diagnostic_msgs/msg/DiagnosticStatus',
     'KeyValue': 'diagnostic_msgs/msg/KeyValue',
+    'Transform': 'geometry_msgs/msg/Transform',
+    'MultiDOFJointTrajectory': 'trajectory_msgs/msg/MultiDOFJointTrajectory',
+    'MultiDOFJointTrajectoryPoint': 'trajectory_msgs/msg/MultiDOFJointTrajectoryPoint',
 }
 
 
@@ -268,6 +288,151 @@ def wrench_from_msg(msg: Any, topic: str = 'external_wrench') -> WrenchSample:
                         _vector(wr.torque, f'{topic}.wrench.torque'))
 
 
+TRAJECTORY_TOPIC = 'desired_trajectory'
+
+
+@dataclass(frozen=True)
+class TrajectoryInput:
+    """A converted MultiDOFJointTrajectory of N points, as arrays (SI units).
+
+    ``time_from_start_ns`` (N,) int64; ``position`` (N, 3) O_B in the message frame;
+    ``orientation`` (N, 4) unit quaternions (x, y, z, w); ``velocity``, ``omega``,
+    ``acceleration``, ``omega_dot`` (N, 3). ``errors`` holds (index, MessageError) of the
+    points that failed validation; their rows hold a harmless stand-in (home-like zeros,
+    identity orientation) and must not be used.
+    """
+
+    stamp_ns: int
+    frame_id: str
+    joint_index: int
+    time_from_start_ns: np.ndarray
+    position: np.ndarray
+    orientation: np.ndarray
+    velocity: np.ndarray
+    omega: np.ndarray
+    acceleration: np.ndarray
+    omega_dot: np.ndarray
+    errors: Tuple[Tuple[int, MessageError], ...]
+
+    def __len__(self) -> int:
+        """Return the number of points."""
+        return int(self.time_from_start_ns.shape[0])
+
+
+def trajectory_joint_index(msg: Any, joint_name: str, topic: str = TRAJECTORY_TOPIC) -> int:
+    """Return the index of ``joint_name`` in a MultiDOFJointTrajectory's joint_names.
+
+    Raises ``MessageError`` (code ``unknown_joint``) when the name is missing and
+    (``empty_trajectory``) when the message has no points.
+    """
+    names = list(msg.joint_names)
+    try:
+        index = names.index(joint_name)
+    except ValueError:
+        raise MessageError(f'{topic}.joint_names', names, f'does not name the platform '
+                           f'joint {joint_name!r}', 'unknown_joint') from None
+    if not len(msg.points):
+        raise MessageError(f'{topic}.points', [], 'no points', 'empty_trajectory')
+    return index
+
+
+def trajectory_point_sample(point: Any, joint: int, index: int, stamp_ns: int,
+                            frame_id: str, quaternion_tolerance: float,
+                            topic: str = TRAJECTORY_TOPIC
+                            ) -> Tuple[PoseSample, MotionSample, MotionSample]:
+    """Convert point ``index`` of a MultiDOFJointTrajectory to (pose, twist, accel).
+
+    ``joint`` is the platform joint's index; ``stamp_ns`` the point's time (header stamp
+    plus time_from_start). The same validation as the three input topics: raises
+    ``MessageError`` naming the field (``desired_trajectory.points[3].velocities[0]...``).
+    """
+    field = f'{topic}.points[{index}]'
+    for name in ('transforms', 'velocities', 'accelerations'):
+        if len(getattr(point, name)) <= joint:
+            raise MessageError(f'{field}.{name}', len(getattr(point, name)),
+                               f'needs an entry for the platform joint (index {joint})')
+    tr, vel, acc = point.transforms[joint], point.velocities[joint], point.accelerations[joint]
+    tf = f'{field}.transforms[{joint}]'
+    vf, af = f'{field}.velocities[{joint}]', f'{field}.accelerations[{joint}]'
+    pose = PoseSample(stamp_ns, frame_id, _vector(tr.translation, f'{tf}.translation'),
+                      normalized_quaternion(tr.rotation, f'{tf}.rotation',
+                                            quaternion_tolerance))
+    twist = MotionSample(stamp_ns, frame_id, _vector(vel.linear, f'{vf}.linear'),
+                         _vector(vel.angular, f'{vf}.angular'))
+    accel = MotionSample(stamp_ns, frame_id, _vector(acc.linear, f'{af}.linear'),
+                         _vector(acc.angular, f'{af}.angular'))
+    return pose, twist, accel
+
+
+# One C-level call reads all numbers of a Transform (7) or a Twist (6).
+_TRANSFORM_VALUES = operator.attrgetter(
+    'translation.x', 'translation.y', 'translation.z', 'rotation.x', 'rotation.y',
+    'rotation.z', 'rotation.w')
+_TWIST_VALUES = operator.attrgetter('linear.x', 'linear.y', 'linear.z', 'angular.x',
+                                    'angular.y', 'angular.z')
+_STAND_IN = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0) + (0.0,) * 12
+
+
+def trajectory_arrays(msg: Any, joint: int, quaternion_tolerance: float,
+                      topic: str = TRAJECTORY_TOPIC) -> TrajectoryInput:
+    """Convert every point of a MultiDOFJointTrajectory to arrays (see ``TrajectoryInput``).
+
+    The numbers are read in one pass and validated on the whole array; a point that fails
+    is converted again by ``trajectory_point_sample``, whose ``MessageError`` (the same as
+    a one-point message or a three-topic sample would get) goes into ``errors``. A point
+    whose time_from_start is not later than the previous point's is an error too
+    (``time_not_increasing``: a joint_trajectory_controller refuses such a trajectory).
+    """
+    stamp = stamp_to_ns(msg.header.stamp)
+    rows: List[Tuple[float, ...]] = []
+    tfs: List[int] = []
+    short: List[int] = []
+    for i, pt in enumerate(msg.points):
+        d = pt.time_from_start
+        tfs.append(d.sec * NS_PER_S + d.nanosec)
+        try:
+            tr, vel, acc = pt.transforms[joint], pt.velocities[joint], pt.accelerations[joint]
+        except IndexError:
+            short.append(i)
+            rows.append(_STAND_IN)
+            continue
+        rows.append(_TRANSFORM_VALUES(tr) + _TWIST_VALUES(vel) + _TWIST_VALUES(acc))
+    data = np.array(rows, dtype=np.float64)
+    tfs_ns = np.array(tfs, dtype=np.int64)
+    quat = data[:, 3:7]
+    with np.errstate(invalid='ignore', over='ignore'):
+        norm = np.sqrt(np.einsum('ij,ij->i', quat, quat))
+        good = (np.isfinite(data).all(axis=1) & (norm >= ZERO_QUATERNION_NORM)
+                & (np.abs(norm - 1.0) <= quaternion_tolerance))
+    good[short] = False
+    errors: List[Tuple[int, MessageError]] = []
+    if not good.all():
+        for i in np.flatnonzero(~good).tolist():
+            try:
+                trajectory_point_sample(msg.points[i], joint, i, stamp, msg.header.frame_id,
+                                        quaternion_tolerance, topic)
+            except MessageError as exc:
+                errors.append((i, exc))
+            else:  # pragma: no cover - the array test and the scalar one agree
+                raise AssertionError(f'point {i} failed the array validation only')
+        data[~good] = _STAND_IN
+        norm[~good] = 1.0
+    later = np.flatnonzero(np.diff(tfs_ns) <= 0) + 1
+    if later.size:
+        bad = {i for i, _ in errors}
+        for i in later.tolist():
+            if i not in bad:
+                errors.append((i, MessageError(
+                    f'{topic}.points[{i}].time_from_start', int(tfs_ns[i]),
+                    f'not later than the previous point\'s ({int(tfs_ns[i - 1])} ns)',
+                    'time_not_increasing')))
+        errors.sort(key=lambda e: e[0])
+    data[:, 3:7] /= norm[:, None]
+    return TrajectoryInput(stamp, msg.header.frame_id, joint, tfs_ns, data[:, 0:3],
+                           data[:, 3:7], data[:, 7:10], data[:, 10:13], data[:, 13:16],
+                           data[:, 16:19], tuple(errors))
+
+
 def quaternion_from_matrix(rot: Sequence[Sequence[float]]) -> Quat:
     """Return the unit quaternion (x, y, z, w), w >= 0, of a rotation matrix (rows)."""
     m = np.asarray(rot, dtype=np.float64)
@@ -338,6 +503,54 @@ def wrench_message(types: MessageTypes, stamp_ns: int, frame_id: str, force: Vec
         force=_vec3_msg(types.Vector3, force), torque=_vec3_msg(types.Vector3, torque)))
 
 
+def trajectory_message(types: MessageTypes, stamp_ns: int, frame_id: str, joint_name: str,
+                       time_from_start_ns: Sequence[int], position: np.ndarray,
+                       orientation: np.ndarray, velocity: np.ndarray, omega: np.ndarray,
+                       acceleration: np.ndarray, omega_dot: np.ndarray) -> Any:
+    """Return a MultiDOFJointTrajectory of N platform motions (arrays (N, 3) / (N, 4)).
+
+    One joint (``joint_name``); point k has transforms[0] = (position, orientation (x, y,
+    z, w)), velocities[0] = (velocity, omega), accelerations[0] = (acceleration,
+    omega_dot) and time_from_start ``time_from_start_ns[k]``; its time is the header
+    stamp plus that.
+    """
+    t = types
+    points = []
+    for k, tfs in enumerate(time_from_start_ns):
+        q = orientation[k]
+        points.append(t.MultiDOFJointTrajectoryPoint(
+            transforms=[t.Transform(translation=_vec3_msg(t.Vector3, position[k]),
+                                    rotation=t.Quaternion(x=float(q[0]), y=float(q[1]),
+                                                          z=float(q[2]), w=float(q[3])))],
+            velocities=[t.Twist(linear=_vec3_msg(t.Vector3, velocity[k]),
+                                angular=_vec3_msg(t.Vector3, omega[k]))],
+            accelerations=[t.Twist(linear=_vec3_msg(t.Vector3, acceleration[k]),
+                                   angular=_vec3_msg(t.Vector3, omega_dot[k]))],
+            time_from_start=duration(t, int(tfs))))
+    return t.MultiDOFJointTrajectory(header=header(t, stamp_ns, frame_id),
+                                     joint_names=[joint_name], points=points)
+
+
+def task_trajectory_message(types: MessageTypes, model: Any, stamp_ns: int, frame_id: str,
+                            joint_name: str, time_from_start_ns: Sequence[int],
+                            x: np.ndarray, xd: np.ndarray, xdd: np.ndarray) -> Any:
+    """Return the MultiDOFJointTrajectory of task states (x, xd, xdd), each (N, 5).
+
+    gamma and its rates come from the UPU constraint (as in ``task_messages``), so the node
+    projects each point back to its (x, xd, xdd) with no yaw disagreement.
+    """
+    from pm5dyn_ros.core.kinematics import platform_motion
+
+    x, xd, xdd = (np.asarray(a, dtype=np.float64).reshape(-1, 5) for a in (x, xd, xdd))
+    m = platform_motion(model, list(x.T), list(xd.T), list(xdd.T))
+    rot = np.array(m.rot, dtype=np.float64).transpose(2, 0, 1)  # (N, 3, 3)
+    quats = np.array([quaternion_from_matrix(r) for r in rot])
+    return trajectory_message(types, stamp_ns, frame_id, joint_name, time_from_start_ns,
+                              np.column_stack(m.p), quats, np.column_stack(m.vel),
+                              np.column_stack(m.omega), np.column_stack(m.acc),
+                              np.column_stack(m.omega_d))
+
+
 # --------------------------------------------------------------------------- output
 
 @dataclass(frozen=True)
@@ -351,6 +564,14 @@ class Outputs:
     joint_trajectory: Optional[Any]  # trajectory_msgs/JointTrajectory, one point
 
 
+@dataclass(frozen=True)
+class TrajectoryOutputs:
+    """The output messages of one desired_trajectory message (one point per good point)."""
+
+    joint_trajectory: Any             # trajectory_msgs/JointTrajectory: l, l_dot, l_ddot, f
+    constraint_torque_trajectory: Any  # trajectory_msgs/JointTrajectory: effort = [tau_c]
+
+
 class OutputBuilder:
     """Build the output messages of a sample from a ``DynamicsResult``.
 
@@ -359,10 +580,16 @@ class OutputBuilder:
     """
 
     def __init__(self, types: MessageTypes, joint_names: Sequence[str], base_frame: str,
-                 joint_trajectory: bool = False, time_from_start_ns: int = 0) -> None:
-        """Prepare the builder; ``joint_trajectory`` enables the one-point trajectory."""
+                 joint_trajectory: bool = False, time_from_start_ns: int = 0,
+                 constraint_joint: str = 'leg_1_upu_constraint') -> None:
+        """Prepare the builder; ``joint_trajectory`` enables the one-point trajectory.
+
+        ``constraint_joint`` is the joint name of the constraint-torque trajectory.
+        """
         self.types = types
         self.joint_names = list(joint_names)
+        self.constraint_names = [constraint_joint]
+        self._empty = types.float_array(np.empty(0))
         self.base_frame = base_frame
         self.joint_trajectory = joint_trajectory
         self.time_from_start_ns = int(time_from_start_ns)
@@ -398,6 +625,43 @@ class OutputBuilder:
             positions=fa(result.l[index]), velocities=fa(result.ld[index]),
             accelerations=fa(result.ldd[index]), effort=fa(result.f[index]),
             time_from_start=duration(t, time_from_start_ns))
+
+    def trajectory(self, stamp_ns: int, result: Any, time_from_start_ns: np.ndarray,
+                   rows: Optional[np.ndarray] = None) -> TrajectoryOutputs:
+        """Return the ``TrajectoryOutputs`` of the points ``rows`` of ``result``.
+
+        ``result`` is a batch (N,) ``DynamicsResult`` (``rows`` selects the points to
+        publish, default all) or a one-sample one (one point). Point k keeps the input's
+        ``time_from_start_ns[k]``; both messages carry the input's header stamp. Every
+        float64[] field is filled from one conversion of the whole array
+        (``MessageTypes.float_rows``); the two messages share the Duration objects.
+        """
+        t = self.types
+        hdr = header(t, stamp_ns, self.base_frame)
+        l, ld, ldd, f = result.l, result.ld, result.ldd, result.f
+        tau = np.atleast_1d(np.asarray(result.tau_c, dtype=np.float64))
+        tfs = np.atleast_1d(np.asarray(time_from_start_ns, dtype=np.int64))
+        if l.ndim == 1:
+            l, ld, ldd, f = l[None], ld[None], ldd[None], f[None]
+        elif rows is not None:
+            l, ld, ldd, f, tau, tfs = l[rows], ld[rows], ldd[rows], f[rows], tau[rows], tfs[rows]
+        fr = t.float_rows
+        positions, velocities, accelerations, efforts = fr(l), fr(ld), fr(ldd), fr(f)
+        torques = fr(tau[:, None])
+        point, dur, empty = t.JointTrajectoryPoint, t.Duration, self._empty
+        secs, nsecs = np.divmod(tfs, NS_PER_S)
+        durations = [dur(sec=s, nanosec=n) for s, n in zip(secs.tolist(), nsecs.tolist())]
+        points = [point(positions=p, velocities=v, accelerations=a, effort=e,
+                        time_from_start=d)
+                  for p, v, a, e, d in zip(positions, velocities, accelerations, efforts,
+                                           durations)]
+        torque_points = [point(positions=empty, velocities=empty, accelerations=empty,
+                               effort=e, time_from_start=d)
+                         for e, d in zip(torques, durations)]
+        return TrajectoryOutputs(
+            t.JointTrajectory(header=hdr, joint_names=self.joint_names, points=points),
+            t.JointTrajectory(header=hdr, joint_names=self.constraint_names,
+                              points=torque_points))
 
 
 def diagnostic_array(types: MessageTypes, stamp_ns: int, level: int, name: str,

@@ -30,6 +30,8 @@ from dataclasses import dataclass, field
 import enum
 from typing import Any, Dict, List, Optional, Tuple
 
+import numpy as np
+
 POSE, TWIST, ACCEL = 'pose', 'twist', 'accel'
 KINDS = (POSE, TWIST, ACCEL)
 
@@ -229,3 +231,52 @@ class WrenchTracker:
             self.expired_lookups += 1
             return WrenchLookup(WrenchState.EXPIRED, None, wrench_stamp, age)
         return WrenchLookup(WrenchState.FRESH, wrench, wrench_stamp, age)
+
+    def lookup_many(self, stamps_ns: np.ndarray) -> 'WrenchLookups':
+        """Return the wrench that applies at each of ``stamps_ns`` (same rule as ``lookup``).
+
+        Vectorised and non-destructive (the points of one trajectory message need not come
+        after every earlier lookup); call ``forget_before`` once the message is done.
+        """
+        stamps = np.asarray(stamps_ns, dtype=np.int64)
+        items = self._items
+        if not items:
+            n = stamps.shape[0]
+            return WrenchLookups(np.full(n, WRENCH_NONE, dtype=np.int8),
+                                 np.full(n, -1, dtype=np.int64), np.zeros(n, dtype=np.int64),
+                                 np.zeros(0, dtype=np.int64), [])
+        item_stamps = np.fromiter((s for s, _ in items), dtype=np.int64, count=len(items))
+        index = np.searchsorted(item_stamps, stamps, side='right') - 1
+        age = np.where(index >= 0, stamps - item_stamps[np.maximum(index, 0)], 0)
+        state = np.where(index < 0, WRENCH_NONE,
+                         np.where(age > self.timeout_ns, WRENCH_EXPIRED, WRENCH_FRESH))
+        return WrenchLookups(state.astype(np.int8), index, age, item_stamps,
+                             [w for _, w in items])
+
+    def forget_before(self, stamp_ns: int) -> None:
+        """Forget the wrenches older than the one that applies at ``stamp_ns``."""
+        items = self._items
+        index = len(items)
+        while index > 0 and items[index - 1][0] > stamp_ns:
+            index -= 1
+        if index > 1:
+            del items[:index - 1]
+
+
+#: ``WrenchLookups.state`` codes: no wrench yet (zero), fresh, expired (zero, warn).
+WRENCH_NONE, WRENCH_FRESH, WRENCH_EXPIRED = 0, 1, 2
+
+
+@dataclass(frozen=True)
+class WrenchLookups:
+    """The wrenches for N stamps: ``state`` (N,) codes, ``index`` (N,) into ``wrenches``.
+
+    ``age_ns`` is the stamp minus the applicable wrench's stamp (0 where there is none);
+    ``wrench_stamps`` and ``wrenches`` are the stored wrenches in stamp order.
+    """
+
+    state: np.ndarray
+    index: np.ndarray
+    age_ns: np.ndarray
+    wrench_stamps: np.ndarray
+    wrenches: List[Any]

@@ -21,15 +21,20 @@ from typing import Any, Dict, List, Optional, Tuple
 
 import numpy as np
 
-from pm5dyn_ros.core import inverse_dynamics, Model, SampleError, Status, WrenchFrame
+from pm5dyn_ros.core import (
+    inverse_dynamics, inverse_dynamics_batch, Model, SampleError, Status, WrenchFrame,
+)
 from pm5dyn_ros.core.dynamics import DynamicsResult
 from pm5dyn_ros.core.kinematics import task_from_platform
 from pm5dyn_ros.messages import (
-    accel_from_msg, MessageError, MessageTypes, NS_PER_S, OutputBuilder, Outputs,
-    pose_from_msg, seconds_to_ns, stamp_to_ns, twist_from_msg, wrench_from_msg,
+    accel_from_msg, MessageError, MessageTypes, MotionSample, NS_PER_S, OutputBuilder,
+    Outputs, pose_from_msg, PoseSample, seconds_to_ns, stamp_to_ns, trajectory_arrays,
+    trajectory_joint_index, trajectory_point_sample, TRAJECTORY_TOPIC,
+    TrajectoryOutputs, twist_from_msg, wrench_from_msg,
 )
 from pm5dyn_ros.pairing import (
-    ACCEL, POSE, Sample, StampSynchronizer, TWIST, WrenchState, WrenchTracker,
+    ACCEL, POSE, Sample, StampSynchronizer, TWIST, WRENCH_EXPIRED, WRENCH_FRESH,
+    WrenchState, WrenchTracker,
 )
 
 DEFAULT_JOINT_NAMES = ('leg_1', 'leg_2', 'leg_3', 'leg_4', 'leg_5')
@@ -62,12 +67,18 @@ class PipelineConfig:
     publish_joint_trajectory: bool = False
     trajectory_time_from_start: float = 0.0
     timing_window: int = 1000
+    platform_joint: str = 'platform'
+    trajectory_partial_output: bool = False
+    constraint_joint: str = 'leg_1_upu_constraint'
 
     def validate(self) -> 'PipelineConfig':
         """Return self, or raise ``ConfigError`` for the first invalid parameter."""
         if not self.base_frame or not self.platform_frame:
             name = 'base_frame' if not self.base_frame else 'platform_frame'
             raise ConfigError(name, '', 'must not be empty')
+        for name in ('platform_joint', 'constraint_joint'):
+            if not getattr(self, name):
+                raise ConfigError(name, '', 'must not be empty')
         if self.base_frame == self.platform_frame:
             raise ConfigError('platform_frame', self.platform_frame,
                               'must differ from base_frame')
@@ -136,15 +147,27 @@ CONFIG_SPECS: Dict[str, ConfigSpec] = {s.name: s for s in (
                'joint_trajectory', False),
     ConfigSpec('timing_window', 'samples', 'compute times kept for the p50/p99 in the '
                'diagnostics', True),
+    ConfigSpec('platform_joint', '', 'name of the platform joint in desired_trajectory '
+               'joint_names (its transforms/velocities/accelerations are used)', False),
+    ConfigSpec('trajectory_partial_output', '', 'publish the good points of a '
+               'desired_trajectory message with rejected points (default: reject the whole '
+               'message, so a controller never gets a trajectory with holes)', False),
+    ConfigSpec('constraint_joint', '', 'joint name of the one-joint '
+               'feedforward/upu_constraint_torque_trajectory (effort = tau_c)', True),
 )}
 
 
 @dataclass(frozen=True)
 class Rejection:
-    """Why a sample or message was refused: ``code`` for counting, ``message`` for humans."""
+    """Why a sample or message was refused: ``code`` for counting, ``message`` for humans.
+
+    ``index`` is the point's index for a point of a desired_trajectory message (None for a
+    three-topic sample or a problem of the whole message).
+    """
 
     code: str
     message: str
+    index: Optional[int] = None
 
 
 @dataclass(frozen=True)
@@ -167,6 +190,26 @@ class SampleOutcome:
 
 
 @dataclass(frozen=True)
+class TrajectoryOutcome:
+    """What became of one desired_trajectory message.
+
+    ``outputs`` is None when nothing is published (a rejected point without
+    ``trajectory_partial_output``, or no good point); ``published`` holds the indices of
+    the points that are in the outputs, ``rejections`` one ``Rejection`` per bad point
+    (with its index) or one for the whole message; ``point_times_ns`` the point times
+    (header stamp + time_from_start); ``result`` the (batch or one-sample) core result.
+    """
+
+    stamp_ns: int
+    outputs: Optional[TrajectoryOutputs] = None
+    result: Optional[DynamicsResult] = None
+    rejections: Tuple[Rejection, ...] = ()
+    warnings: Tuple[Notice, ...] = ()
+    published: Tuple[int, ...] = ()
+    point_times_ns: Tuple[int, ...] = ()
+
+
+@dataclass(frozen=True)
 class ProcessorStats:
     """A snapshot of the processor's counters for the diagnostics (totals since start)."""
 
@@ -185,6 +228,12 @@ class ProcessorStats:
     last_min_stroke_margin_leg: int
     last_rejection: str
     last_warning: str
+    trajectories_computed: int = 0
+    trajectories_rejected: int = 0
+    trajectories_partial: int = 0
+    trajectory_points_withheld: int = 0
+    trajectory_time_p50_us: float = math.nan
+    trajectory_time_p99_us: float = math.nan
 
 
 @dataclass
@@ -199,6 +248,10 @@ class _Counters:
     last_min_stroke_margin_leg: int = 0
     last_rejection: str = ''
     last_warning: str = ''
+    trajectories_computed: int = 0
+    trajectories_rejected: int = 0
+    trajectories_partial: int = 0
+    trajectory_points_withheld: int = 0
 
 
 _STATUS_CODES = (
@@ -215,8 +268,65 @@ _BETA_LIMIT = math.pi / 2 - 1e-6
 _TOPICS = {POSE: 'desired_pose', TWIST: 'desired_twist', ACCEL: 'desired_accel'}
 
 
-def _wrap_angle(a: float) -> float:
+def _wrap_angle(a: Any) -> Any:
     return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@dataclass(frozen=True)
+class _Fields:
+    """How the rejection and warning texts name a sample's fields."""
+
+    state: str        # '<state> x = (...)': the pose the core saw
+    orientation: str  # the commanded orientation (yaw)
+    angular: str      # the commanded angular velocity (yaw rate)
+
+
+_SAMPLE_FIELDS = _Fields('desired_pose', 'desired_pose.pose.orientation',
+                         'desired_twist.twist.angular')
+
+
+def _point_fields(index: int, joint: int) -> _Fields:
+    point = f'{TRAJECTORY_TOPIC}.points[{index}]'
+    return _Fields(point, f'{point}.transforms[{joint}].rotation',
+                   f'{point}.velocities[{joint}].angular')
+
+
+# The rules, written once for floats (one sample) and (N,) arrays (a trajectory chunk).
+
+def _euler_singular(beta: Any) -> Any:
+    """Return True where beta is at the X-Y'-Z'' singularity (|beta| = 90 deg)."""
+    return abs(beta) > _BETA_LIMIT
+
+
+def _yaw_disagrees(cfg: PipelineConfig, gamma_cmd: Any, gamma_d_cmd: Any, gamma: Any,
+                   gamma_d: Any) -> Any:
+    """Return True where the commanded yaw / yaw rate disagree with the constraint."""
+    return ((abs(_wrap_angle(gamma_cmd - gamma)) > cfg.yaw_tolerance)
+            | (abs(gamma_d_cmd - gamma_d) > cfg.yaw_rate_tolerance))
+
+
+def _euler_text(fields: _Fields, orientation: Any) -> str:
+    q = tuple(float(v) for v in orientation)
+    return (f'{fields.orientation} = {q!r}: beta = +-90 deg, where the X-Y\'-Z\'\' angles '
+            '(and their rates) are undefined')
+
+
+def _yaw_text(fields: _Fields, cfg: PipelineConfig, gamma_cmd: float, gamma_d_cmd: float,
+              gamma: float, gamma_d: float) -> str:
+    return (f'{fields.orientation} yaw = {gamma_cmd:.6g} rad and '
+            f'{fields.angular} yaw rate = {gamma_d_cmd:.6g} rad/s '
+            f'disagree with the UPU constraint (gamma = {gamma:.6g} rad, '
+            f'gamma_dot = {gamma_d:.6g} rad/s) by more than yaw_tolerance '
+            f'{cfg.yaw_tolerance:g} rad / yaw_rate_tolerance '
+            f'{cfg.yaw_rate_tolerance:g} rad/s')
+
+
+def _result_row(res: DynamicsResult, i: int) -> DynamicsResult:
+    """Return sample ``i`` of a batch result as a one-sample result."""
+    values = {f.name: getattr(res, f.name)[i] for f in fields(res) if f.name != 'status'}
+    for name in ('tau_c', 'gamma', 'gamma_d', 'gamma_dd', 'cond'):
+        values[name] = float(values[name])
+    return DynamicsResult(**values, status=Status(int(res.status[i])))
 
 
 class DynamicsProcessor:
@@ -230,6 +340,8 @@ class DynamicsProcessor:
         self._counters = _Counters()
         self._times = np.zeros(config.validate().timing_window, dtype=np.int64)
         self._n_times = 0
+        self._trajectory_times = np.zeros(config.timing_window, dtype=np.int64)
+        self._n_trajectory_times = 0
         self._config = config
         self._sync = StampSynchronizer(seconds_to_ns(config.sync_tolerance), config.queue_size)
         self._wrenches = WrenchTracker(seconds_to_ns(config.wrench_timeout))
@@ -265,6 +377,8 @@ class DynamicsProcessor:
         if config.timing_window != old.timing_window:
             self._times = np.zeros(config.timing_window, dtype=np.int64)
             self._n_times = 0
+            self._trajectory_times = np.zeros(config.timing_window, dtype=np.int64)
+            self._n_trajectory_times = 0
         self._wrenches.timeout_ns = seconds_to_ns(config.wrench_timeout)
         self._builder = self._make_builder(config)
         self._config = config
@@ -272,7 +386,8 @@ class DynamicsProcessor:
     def _make_builder(self, config: PipelineConfig) -> OutputBuilder:
         return OutputBuilder(self._types, config.joint_names, config.base_frame,
                              config.publish_joint_trajectory,
-                             seconds_to_ns(config.trajectory_time_from_start))
+                             seconds_to_ns(config.trajectory_time_from_start),
+                             config.constraint_joint)
 
     # ------------------------------------------------------------------ input
 
@@ -333,6 +448,177 @@ class DynamicsProcessor:
         """Drop the pending incomplete samples (end of a bag); return how many."""
         return self._sync.flush()
 
+    # ------------------------------------------------------------------ trajectory input
+
+    def add_trajectory(self, msg: Any) -> TrajectoryOutcome:
+        """Take a desired_trajectory MultiDOFJointTrajectory; return its outcome.
+
+        Point k's time is header.stamp + time_from_start; the external wrench is looked up
+        at that time. One point: the float path (the same code as a three-topic sample);
+        more: converted to arrays and computed with one ``inverse_dynamics_batch`` call.
+        Every point goes through the same rules as a three-topic sample; a bad point is
+        rejected with its reason and index, and then nothing is published unless
+        ``trajectory_partial_output`` is set (the good points are published then).
+        """
+        start = time.perf_counter_ns()
+        stamp = stamp_to_ns(msg.header.stamp)
+        cfg = self._config
+        try:
+            joint = trajectory_joint_index(msg, cfg.platform_joint)
+            if msg.header.frame_id != cfg.base_frame:
+                raise MessageError(f'{TRAJECTORY_TOPIC}.header.frame_id',
+                                   msg.header.frame_id,
+                                   f'expected the base frame {cfg.base_frame!r}',
+                                   'unknown_frame_id')
+        except MessageError as exc:
+            self._counters.trajectories_rejected += 1
+            return TrajectoryOutcome(stamp, rejections=(self._count_rejection(
+                Rejection(exc.code, str(exc))),))
+        warnings: List[Notice] = []
+        if len(msg.points) == 1:
+            times, res, rejections = self._trajectory_point(msg, joint, stamp, warnings)
+        else:
+            times, res, rejections = self._trajectory_chunk(msg, joint, stamp, warnings)
+        n = times.shape[0]
+        for r in rejections:
+            self._count_rejection(r)
+        c = self._counters
+        if rejections and (not cfg.trajectory_partial_output or len(rejections) == n):
+            c.trajectories_rejected += 1
+            c.trajectory_points_withheld += n - len(rejections)
+            return TrajectoryOutcome(stamp, None, res, tuple(rejections), tuple(warnings),
+                                     (), tuple(times.tolist()))
+        tfs = times - stamp
+        if rejections:
+            good = np.ones(n, dtype=bool)
+            good[[r.index for r in rejections]] = False
+            rows = np.flatnonzero(good)
+            c.trajectories_partial += 1
+            outputs = self._builder.trajectory(stamp, res, tfs, rows)
+        else:
+            rows = np.arange(n)
+            outputs = self._builder.trajectory(stamp, res, tfs)
+        c.computed += rows.shape[0]
+        c.trajectories_computed += 1
+        self._record_trajectory_time(time.perf_counter_ns() - start)
+        return TrajectoryOutcome(stamp, outputs, res, tuple(rejections), tuple(warnings),
+                                 tuple(rows.tolist()), tuple(times.tolist()))
+
+    def _trajectory_point(self, msg: Any, joint: int, stamp: int, warnings: List[Notice]
+                          ) -> Tuple[np.ndarray, Optional[DynamicsResult], List[Rejection]]:
+        """One-point message: the float path shared with the three-topic samples."""
+        point = msg.points[0]
+        d = point.time_from_start
+        t = stamp + d.sec * NS_PER_S + d.nanosec
+        times = np.array([t], dtype=np.int64)
+        try:
+            pose, twist, accel = trajectory_point_sample(
+                point, joint, 0, t, msg.header.frame_id, self._config.quaternion_tolerance)
+        except MessageError as exc:
+            return times, None, [Rejection(exc.code, str(exc), 0)]
+        res, rejection = self._compute(pose, twist, accel, self._wrench_at(t, warnings),
+                                       _point_fields(0, joint), warnings)
+        if rejection is not None:
+            return times, res, [replace(rejection, index=0)]
+        return times, res, []
+
+    def _trajectory_chunk(self, msg: Any, joint: int, stamp: int, warnings: List[Notice]
+                          ) -> Tuple[np.ndarray, DynamicsResult, List[Rejection]]:
+        """Many points: arrays, one batch call, the same rules on arrays."""
+        cfg = self._config
+        chunk = trajectory_arrays(msg, joint, cfg.quaternion_tolerance)
+        times = chunk.time_from_start_ns + stamp
+        bad: Dict[int, Rejection] = {i: Rejection(e.code, str(e), i) for i, e in chunk.errors}
+        p, q = chunk.position.T, chunk.orientation.T
+        with np.errstate(all='ignore'):
+            task = task_from_platform(tuple(p), tuple(q), tuple(chunk.velocity.T),
+                                      tuple(chunk.omega.T), tuple(chunk.acceleration.T),
+                                      tuple(chunk.omega_dot.T))
+        x, xd, xdd = (np.column_stack(a) for a in (task.x, task.xd, task.xdd))
+        force, moment, frames = self._wrenches_at(times, warnings)
+        res = self._batch(x, xd, xdd, force, moment, frames)
+        status = np.asarray(res.status)
+        euler = _euler_singular(x[:, 4])
+        with np.errstate(invalid='ignore'):
+            yaw = _yaw_disagrees(cfg, task.gamma_cmd, task.gamma_d_cmd, res.gamma,
+                                 res.gamma_d) & (status == 0) & ~euler
+        for i in np.flatnonzero(euler | (status != 0) | yaw).tolist():
+            if i in bad:
+                continue
+            names = _point_fields(i, joint)
+            if euler[i]:
+                bad[i] = Rejection('euler_singularity', _euler_text(names, q[:, i]), i)
+                continue
+            row = _result_row(res, i)
+            if status[i]:
+                bad[i] = Rejection(self._status_code(row.status), f'{names.state} x = '
+                                   f'{_fmt(tuple(x[i]))}: {self._status_text(row)}', i)
+                continue
+            text = _yaw_text(names, cfg, float(task.gamma_cmd[i]), float(task.gamma_d_cmd[i]),
+                             row.gamma, row.gamma_d)
+            if cfg.strict_yaw:
+                bad[i] = Rejection('yaw_disagreement', text + ' (strict_yaw)', i)
+            else:
+                self._counters.yaw_warnings += 1
+                warnings.append(self._warn('yaw_disagreement',
+                                           text + ': the constrained values are used'))
+        good = np.flatnonzero(status == 0)
+        if good.size:
+            self._note_geometry(_result_row(res, int(good[-1])))
+        return times, res, [bad[i] for i in sorted(bad)]
+
+    def _wrenches_at(self, times: np.ndarray, warnings: List[Notice]
+                     ) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Return per-point force, moment (N, 3) and frame index (N,) by the wrench rule."""
+        n = times.shape[0]
+        look = self._wrenches.lookup_many(times)
+        force, moment = np.zeros((n, 3)), np.zeros((n, 3))
+        frames = np.zeros(n, dtype=np.int8)  # 0 platform, 1 base
+        fresh = look.state == WRENCH_FRESH
+        if fresh.any():
+            table = look.wrenches
+            forces = np.array([w[1] for w in table], dtype=np.float64)
+            moments = np.array([w[2] for w in table], dtype=np.float64)
+            base = np.array([w[0] is WrenchFrame.BASE for w in table])
+            idx = look.index[fresh]
+            force[fresh], moment[fresh], frames[fresh] = forces[idx], moments[idx], base[idx]
+        expired = np.flatnonzero(look.state == WRENCH_EXPIRED)
+        if expired.size:
+            self._counters.wrench_expired += int(expired.size)
+            i = int(expired[0])
+            warnings.append(self._expired_notice(
+                int(times[i]), int(look.wrench_stamps[look.index[i]]), int(look.age_ns[i])))
+        self._wrenches.forget_before(int(times.min()))
+        return force, moment, frames
+
+    def _batch(self, x: np.ndarray, xd: np.ndarray, xdd: np.ndarray, force: np.ndarray,
+               moment: np.ndarray, frames: np.ndarray) -> DynamicsResult:
+        """One ``inverse_dynamics_batch`` call (two when the wrench frames are mixed)."""
+        model = self._model
+        if not frames.any() or frames.all():
+            frame = WrenchFrame.BASE if frames.all() else WrenchFrame.PLATFORM
+            return inverse_dynamics_batch(model, x, xd, xdd, force, moment, frame)
+        base = frames.astype(bool)
+        zero = np.zeros_like(force)
+        in_base = inverse_dynamics_batch(model, x, xd, xdd, np.where(base[:, None], force, 0),
+                                         np.where(base[:, None], moment, 0), WrenchFrame.BASE)
+        in_platform = inverse_dynamics_batch(model, x, xd, xdd,
+                                             np.where(base[:, None], zero, force),
+                                             np.where(base[:, None], zero, moment),
+                                             WrenchFrame.PLATFORM)
+        merged = {}
+        for f in fields(in_base):
+            a, b = getattr(in_base, f.name), getattr(in_platform, f.name)
+            mask = base.reshape((-1,) + (1,) * (np.ndim(a) - 1))
+            merged[f.name] = np.where(mask, a, b)
+        return DynamicsResult(**merged)
+
+    def _count_rejection(self, rejection: Rejection) -> Rejection:
+        c = self._counters.rejected
+        c[rejection.code] = c.get(rejection.code, 0) + 1
+        self._counters.last_rejection = rejection.message
+        return rejection
+
     # ------------------------------------------------------------------ processing
 
     def process(self, sample: Sample) -> SampleOutcome:
@@ -354,58 +640,72 @@ class DynamicsProcessor:
                 return self._reject(stamp, 'unknown_frame_id', (
                     f'{_TOPICS[kind]}.header.frame_id = {frame_id!r}: expected the base '
                     f'frame {cfg.base_frame!r}'))
-        pose, twist, accel = sample.pose[1], sample.twist[1], sample.accel[1]
         warnings: List[Notice] = []
-        force, moment, frame = (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), WrenchFrame.PLATFORM
-        look = self._wrenches.lookup(stamp)
-        if look.state is WrenchState.FRESH:
-            frame, force, moment = look.wrench
-        elif look.state is WrenchState.EXPIRED:
-            self._counters.wrench_expired += 1
-            warnings.append(self._warn('wrench_expired', (
-                f'external_wrench: the latest wrench (stamp {look.stamp_ns} ns) is '
-                f'{look.age_ns / NS_PER_S:.6g} s older than the sample (stamp {stamp} ns), '
-                f'more than wrench_timeout {cfg.wrench_timeout:g} s: zero wrench applied')))
-        try:
-            task = task_from_platform(pose.position, pose.orientation, twist.linear,
-                                      twist.angular, accel.linear, accel.angular)
-            euler_singular = abs(task.x[4]) > _BETA_LIMIT
-        except ZeroDivisionError:
-            euler_singular = True
-        if euler_singular:
-            return self._reject(stamp, 'euler_singularity', (
-                f'desired_pose.pose.orientation = {pose.orientation!r}: beta = +-90 deg, '
-                'where the X-Y\'-Z\'\' angles (and their rates) are undefined'))
-        res = inverse_dynamics(self._model, task.x, task.xd, task.xdd, force, moment, frame)
-        self._note_geometry(res)
-        if res.status:
-            return self._reject(stamp, self._status_code(res.status),
-                                f'desired_pose x = {_fmt(task.x)}: {self._status_text(res)}',
-                                res)
-        d_gamma = _wrap_angle(task.gamma_cmd - res.gamma)
-        d_rate = task.gamma_d_cmd - res.gamma_d
-        if abs(d_gamma) > cfg.yaw_tolerance or abs(d_rate) > cfg.yaw_rate_tolerance:
-            text = (f'desired_pose.pose.orientation yaw = {task.gamma_cmd:.6g} rad and '
-                    f'desired_twist.twist.angular yaw rate = {task.gamma_d_cmd:.6g} rad/s '
-                    f'disagree with the UPU constraint (gamma = {res.gamma:.6g} rad, '
-                    f'gamma_dot = {res.gamma_d:.6g} rad/s) by more than yaw_tolerance '
-                    f'{cfg.yaw_tolerance:g} rad / yaw_rate_tolerance '
-                    f'{cfg.yaw_rate_tolerance:g} rad/s')
-            if cfg.strict_yaw:
-                return self._reject(stamp, 'yaw_disagreement', text + ' (strict_yaw)', res)
-            self._counters.yaw_warnings += 1
-            warnings.append(self._warn('yaw_disagreement',
-                                       text + ': the constrained values are used'))
+        wrench = self._wrench_at(stamp, warnings)
+        res, rejection = self._compute(sample.pose[1], sample.twist[1], sample.accel[1],
+                                       wrench, _SAMPLE_FIELDS, warnings)
+        if rejection is not None:
+            return self._reject(stamp, rejection.code, rejection.message, res)
         self._counters.computed += 1
         return SampleOutcome(stamp, self._builder.build(stamp, res), res, None,
                              tuple(warnings))
 
+    def _wrench_at(self, stamp: int, warnings: List[Notice]) -> Tuple[Any, Any, Any]:
+        """Return (force, moment, frame) for a sample at ``stamp`` (the wrench rule)."""
+        look = self._wrenches.lookup(stamp)
+        if look.state is WrenchState.FRESH:
+            frame, force, moment = look.wrench
+            return force, moment, frame
+        if look.state is WrenchState.EXPIRED:
+            self._counters.wrench_expired += 1
+            warnings.append(self._expired_notice(stamp, look.stamp_ns, look.age_ns))
+        return (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), WrenchFrame.PLATFORM
+
+    def _expired_notice(self, stamp: int, wrench_stamp: int, age_ns: int) -> Notice:
+        return self._warn('wrench_expired', (
+            f'external_wrench: the latest wrench (stamp {wrench_stamp} ns) is '
+            f'{age_ns / NS_PER_S:.6g} s older than the sample (stamp {stamp} ns), '
+            f'more than wrench_timeout {self._config.wrench_timeout:g} s: zero wrench '
+            'applied'))
+
+    def _compute(self, pose: PoseSample, twist: MotionSample, accel: MotionSample,
+                 wrench: Tuple[Any, Any, Any], names: _Fields, warnings: List[Notice]
+                 ) -> Tuple[Optional[DynamicsResult], Optional[Rejection]]:
+        """Project, compute and apply the rules to one sample (float path).
+
+        Returns (result, None) for a good sample (a yaw warning appended to
+        ``warnings`` in warn mode) or (result or None, rejection).
+        """
+        cfg = self._config
+        force, moment, frame = wrench
+        try:
+            task = task_from_platform(pose.position, pose.orientation, twist.linear,
+                                      twist.angular, accel.linear, accel.angular)
+            euler_singular = _euler_singular(task.x[4])
+        except ZeroDivisionError:
+            euler_singular = True
+        if euler_singular:
+            return None, Rejection('euler_singularity', _euler_text(names, pose.orientation))
+        res = inverse_dynamics(self._model, task.x, task.xd, task.xdd, force, moment, frame)
+        self._note_geometry(res)
+        if res.status:
+            return res, Rejection(self._status_code(res.status),
+                                  f'{names.state} x = {_fmt(task.x)}: '
+                                  f'{self._status_text(res)}')
+        if _yaw_disagrees(cfg, task.gamma_cmd, task.gamma_d_cmd, res.gamma, res.gamma_d):
+            text = _yaw_text(names, cfg, task.gamma_cmd, task.gamma_d_cmd, res.gamma,
+                             res.gamma_d)
+            if cfg.strict_yaw:
+                return res, Rejection('yaw_disagreement', text + ' (strict_yaw)')
+            self._counters.yaw_warnings += 1
+            warnings.append(self._warn('yaw_disagreement',
+                                       text + ': the constrained values are used'))
+        return res, None
+
     def _reject(self, stamp: int, code: str, message: str,
                 result: Optional[DynamicsResult] = None) -> SampleOutcome:
-        c = self._counters.rejected
-        c[code] = c.get(code, 0) + 1
-        self._counters.last_rejection = message
-        return SampleOutcome(stamp, None, result, Rejection(code, message))
+        rejection = self._count_rejection(Rejection(code, message))
+        return SampleOutcome(stamp, None, result, rejection)
 
     def _warn(self, code: str, message: str) -> Notice:
         self._counters.last_warning = message
@@ -439,15 +739,17 @@ class DynamicsProcessor:
         self._times[self._n_times % self._times.shape[0]] = ns
         self._n_times += 1
 
+    def _record_trajectory_time(self, ns: int) -> None:
+        buf = self._trajectory_times
+        buf[self._n_trajectory_times % buf.shape[0]] = ns
+        self._n_trajectory_times += 1
+
     # ------------------------------------------------------------------ statistics
 
     def stats(self) -> ProcessorStats:
         """Return a snapshot of every counter and the compute-time percentiles (us)."""
-        n = min(self._n_times, self._times.shape[0])
-        if n:
-            p50, p99 = np.percentile(self._times[:n], (50.0, 99.0)) / 1e3
-        else:
-            p50 = p99 = math.nan
+        p50, p99 = _percentiles_us(self._times, self._n_times)
+        t50, t99 = _percentiles_us(self._trajectory_times, self._n_trajectory_times)
         c, s = self._counters, self._sync.counters
         return ProcessorStats(
             computed=c.computed, rejected=dict(c.rejected),
@@ -457,7 +759,20 @@ class DynamicsProcessor:
             compute_time_p99_us=float(p99), last_condition_number=c.last_condition_number,
             last_min_stroke_margin=c.last_min_stroke_margin,
             last_min_stroke_margin_leg=c.last_min_stroke_margin_leg,
-            last_rejection=c.last_rejection, last_warning=c.last_warning)
+            last_rejection=c.last_rejection, last_warning=c.last_warning,
+            trajectories_computed=c.trajectories_computed,
+            trajectories_rejected=c.trajectories_rejected,
+            trajectories_partial=c.trajectories_partial,
+            trajectory_points_withheld=c.trajectory_points_withheld,
+            trajectory_time_p50_us=t50, trajectory_time_p99_us=t99)
+
+
+def _percentiles_us(buf: np.ndarray, count: int) -> Tuple[float, float]:
+    n = min(count, buf.shape[0])
+    if not n:
+        return math.nan, math.nan
+    p50, p99 = np.percentile(buf[:n], (50.0, 99.0)) / 1e3
+    return float(p50), float(p99)
 
 
 def apply_parameter_changes(model: Model, config: PipelineConfig,
