@@ -97,11 +97,15 @@ def test_batch_equals_single_sample(model: Model) -> None:
         one = inverse_dynamics(model, x[i], xd[i], xdd[i], force[i], moment[i],
                                WrenchFrame.BASE)
         assert int(one.status) == int(batch.status[i])
+        # Moments come out of cancelling leg moments: their scale is forces x 0.3 m.
+        moment_scale = 0.3 * np.abs(one.f).max() if one.valid else 0.0
         for name in ('f', 'f_rigid', 'tau_c', 'tau_c_vec', 'upu_moment', 'gamma', 'gamma_d',
                      'gamma_dd', 'l', 'ld', 'ldd', 'cond', 'stroke_margin'):
             a, b = np.asarray(getattr(one, name)), np.asarray(getattr(batch, name)[i])
-            np.testing.assert_allclose(a, b, rtol=1e-11, atol=1e-11 * np.abs(a).max()
-                                       if np.isfinite(a).all() else 0, equal_nan=True,
+            scale = np.abs(a).max() if np.isfinite(a).all() else 0.0
+            if name in ('tau_c', 'tau_c_vec', 'upu_moment'):
+                scale = max(scale, moment_scale)
+            np.testing.assert_allclose(a, b, rtol=1e-11, atol=1e-11 * scale, equal_nan=True,
                                        err_msg=f'{name} of sample {i}')
     assert batch.status[5] == Status.INVALID_INPUT
     assert batch.status[6] & Status.STROKE_LIMIT

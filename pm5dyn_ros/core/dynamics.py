@@ -29,7 +29,7 @@ from pm5dyn_ros.core.errors import (
 )
 from pm5dyn_ros.core.model import Body, Model
 from pm5dyn_ros.core.vec3 import (
-    add, add3, axpy, cross, dot, frame_inertia_times, norm, Scalar, scale, sub, Vec3,
+    add, add3, axpy, cross, dot, norm, Scalar, scale, sub, Vec3,
 )
 
 
@@ -213,11 +213,26 @@ def _external_wrench(motion: kin.PlatformMotion, force: Vec3, moment: Vec3,
 
 def _inertial_moment(frame: kin.Mat3, inertia: Tuple[float, ...], omega: Vec3,
                      omega_d: Vec3) -> Vec3:
-    """Return -(I omegadot + omega x I omega) (paper eqs. 32, 37; spec 8 for eq. 41)."""
-    i_wd = frame_inertia_times(frame, inertia, omega_d)
-    i_w = frame_inertia_times(frame, inertia, omega)
-    gyro = cross(omega, i_w)
-    return (-i_wd[0] - gyro[0], -i_wd[1] - gyro[1], -i_wd[2] - gyro[2])
+    """Return -(I omegadot + omega x I omega) (paper eqs. 32, 37; spec 8 for eq. 41).
+
+    Evaluated in the body frame, where I is constant: with C = [x_b y_b z_b] (``frame``
+    holds its columns), M = -C (I C^T omegadot + C^T omega x I C^T omega).
+    """
+    (xx, xy, xz), (yx, yy, yz), (zx, zy, zz) = frame
+    ixx, iyy, izz, ixy, ixz, iyz = inertia
+    wx, wy, wz = omega
+    ax, ay, az = omega_d
+    bx, by, bz = xx * wx + xy * wy + xz * wz, yx * wx + yy * wy + yz * wz, \
+        zx * wx + zy * wy + zz * wz
+    cx, cy, cz = xx * ax + xy * ay + xz * az, yx * ax + yy * ay + yz * az, \
+        zx * ax + zy * ay + zz * az
+    lx, ly, lz = ixx * bx + ixy * by + ixz * bz, ixy * bx + iyy * by + iyz * bz, \
+        ixz * bx + iyz * by + izz * bz
+    mx = ixx * cx + ixy * cy + ixz * cz + by * lz - bz * ly
+    my = ixy * cx + iyy * cy + iyz * cz + bz * lx - bx * lz
+    mz = ixz * cx + iyz * cy + izz * cz + bx * ly - by * lx
+    return (-(xx * mx + yx * my + zx * mz), -(xy * mx + yy * my + zy * mz),
+            -(xz * mx + yz * my + zz * mz))
 
 
 def _body_force(body: Body, gravity: Vec3, acc: Vec3) -> Vec3:
@@ -365,10 +380,14 @@ def _solve(model: Model, x: Sequence[Scalar], xd: Sequence[Scalar], xdd: Sequenc
     # Legs: equivalent forces at P_k and their moments about O_B (eqs. 46-48).
     upu_force, upu_moment = _upu_leg_wrench(model, motion, legs[0])
     leg_forces = [upu_force] + [_ups_leg_force(model, leg) for leg in legs[1:]]
-    total_f, total_m = wf, add(wm, upu_moment)
-    for leg, fk in zip(legs, leg_forces):
-        total_f = add(total_f, fk)
-        total_m = add(total_m, cross(leg.r, fk))
+    tfx, tfy, tfz = wf
+    tmx, tmy, tmz = add(wm, upu_moment)
+    for leg, (fx, fy, fz) in zip(legs, leg_forces):
+        rx, ry, rz = leg.r
+        tfx, tfy, tfz = tfx + fx, tfy + fy, tfz + fz
+        tmx, tmy, tmz = (tmx + ry * fz - rz * fy, tmy + rz * fx - rx * fz,
+                         tmz + rx * fy - ry * fx)
+    total_f, total_m = (tfx, tfy, tfz), (tmx, tmy, tmz)
     # Generalized forces Q = T^T W and the virtual-work solve J_x^T f = -Q (eqs. 49-50).
     e1, e2, e3 = motion.axes
     gain = motion.gamma_rate_gain
@@ -378,11 +397,15 @@ def _solve(model: Model, x: Sequence[Scalar], xd: Sequence[Scalar], xdd: Sequenc
     f_rigid, cond = _solve_transposed(kin.actuation_jacobian(motion, legs), q)
     # Platform equilibrium about P_1 gives M_1 (spec 6): UPS leg k acts on the platform
     # with its equivalent force plus f_k n_k at P_k; the platform's own wrench is (wf, wm).
-    r1 = legs[0].r
-    m1 = sub(cross(r1, wf), wm)
+    r1x, r1y, r1z = legs[0].r
+    m1x, m1y, m1z = sub(cross(legs[0].r, wf), wm)
     for k in range(1, 5):
-        fk = axpy(f_rigid[k], legs[k].n, leg_forces[k])
-        m1 = sub(m1, cross(sub(legs[k].r, r1), fk))
+        (nx, ny, nz), (fx, fy, fz), fk = legs[k].n, leg_forces[k], f_rigid[k]
+        fx, fy, fz = fx + fk * nx, fy + fk * ny, fz + fk * nz
+        rx, ry, rz = legs[k].r[0] - r1x, legs[k].r[1] - r1y, legs[k].r[2] - r1z
+        m1x, m1y, m1z = (m1x - ry * fz + rz * fy, m1y - rz * fx + rx * fz,
+                         m1z - rx * fy + ry * fx)
+    m1 = (m1x, m1y, m1z)
     n_c = cross(motion.w, kin.upu_inner_axis(model, legs[0]))
     n_c = scale(n_c, 1.0 / norm(n_c))
     tau_c = dot(m1, n_c)
@@ -469,16 +492,19 @@ def _status(model: Model, out: _Outputs, finite_out: Scalar) -> Scalar:
 
 def _package_single(model: Model, out: _Outputs) -> DynamicsResult:
     """Turn float outputs into a DynamicsResult with Status flags and NaN-masking."""
-    dyn_values = [*out.f, *out.upu_moment, out.gamma_dd, *out.ldd]
-    finite = all(map(math.isfinite, dyn_values))
+    values = [*out.f, *out.f_rigid, *out.tau_c_vec, *out.upu_moment, *out.l, *out.ld,
+              *out.ldd, *out.stroke_margin]
+    # A finite sum proves every output finite (the cheap test); else check one by one.
+    finite = (math.isfinite(sum(values) + out.gamma_dd)
+              or (all(map(math.isfinite, values)) and math.isfinite(out.gamma_dd)))
     code = _status(model, out, finite)
     status = Status.OK if code == 0 else Status(code)
+    arr = np.array(values)  # one allocation; the fields are views of it
     res = DynamicsResult(
-        f=np.array(out.f), f_rigid=np.array(out.f_rigid), tau_c=out.tau_c,
-        tau_c_vec=np.array(out.tau_c_vec), upu_moment=np.array(out.upu_moment),
-        gamma=out.gamma, gamma_d=out.gamma_d, gamma_dd=out.gamma_dd, l=np.array(out.l),
-        ld=np.array(out.ld), ldd=np.array(out.ldd), cond=out.cond,
-        stroke_margin=np.array(out.stroke_margin), status=status)
+        f=arr[0:5], f_rigid=arr[5:10], tau_c=out.tau_c, tau_c_vec=arr[10:13],
+        upu_moment=arr[13:16], gamma=out.gamma, gamma_d=out.gamma_d, gamma_dd=out.gamma_dd,
+        l=arr[16:21], ld=arr[21:26], ldd=arr[26:31], cond=out.cond,
+        stroke_margin=arr[31:36], status=status)
     return res if status == Status.OK else _mask_invalid(res, np.asarray(int(status)))
 
 
@@ -487,15 +513,16 @@ def _package_batch(model: Model, out: _Outputs) -> DynamicsResult:
     def stack(items: Sequence[Scalar]) -> np.ndarray:
         return np.stack(np.broadcast_arrays(*items), axis=-1)
 
-    f, m1, ldd = stack(out.f), stack(out.upu_moment), stack(out.ldd)
-    finite = (np.isfinite(f).all(1) & np.isfinite(m1).all(1) & np.isfinite(ldd).all(1)
-              & np.isfinite(out.gamma_dd))
+    fields = {'f': stack(out.f), 'f_rigid': stack(out.f_rigid),
+              'tau_c_vec': stack(out.tau_c_vec), 'upu_moment': stack(out.upu_moment),
+              'l': stack(out.l), 'ld': stack(out.ld), 'ldd': stack(out.ldd),
+              'stroke_margin': stack(out.stroke_margin)}
+    finite = np.isfinite(out.gamma_dd)
+    for arr in fields.values():  # the same outputs the float path checks
+        finite &= np.isfinite(arr).all(axis=1)
     status = np.asarray(_status(model, out, finite), dtype=np.int64)
-    res = DynamicsResult(
-        f=f, f_rigid=stack(out.f_rigid), tau_c=out.tau_c, tau_c_vec=stack(out.tau_c_vec),
-        upu_moment=m1, gamma=out.gamma, gamma_d=out.gamma_d, gamma_dd=out.gamma_dd,
-        l=stack(out.l), ld=stack(out.ld), ldd=ldd, cond=out.cond,
-        stroke_margin=stack(out.stroke_margin), status=status)
+    res = DynamicsResult(**fields, tau_c=out.tau_c, gamma=out.gamma, gamma_d=out.gamma_d,
+                         gamma_dd=out.gamma_dd, cond=out.cond, status=status)
     return _mask_invalid(res, status) if status.any() else res
 
 

@@ -62,32 +62,3 @@ def cross(a: Vec3, b: Vec3) -> Vec3:
 def norm(a: Vec3) -> Scalar:
     """Return |a| (``** 0.5`` works on floats and arrays alike)."""
     return (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]) ** 0.5
-
-
-def perp(a: Vec3, n: Vec3) -> Vec3:
-    """Return the part of a perpendicular to the unit vector n: a - n (n . a)."""
-    s = dot(n, a)
-    return (a[0] - n[0] * s, a[1] - n[1] * s, a[2] - n[2] * s)
-
-
-def mat_vec(m: Mat3, v: Vec3) -> Vec3:
-    """Return M v for M given by its rows."""
-    return (dot(m[0], v), dot(m[1], v), dot(m[2], v))
-
-
-def frame_inertia_times(frame: Mat3, inertia: Tuple[float, ...], v: Vec3) -> Vec3:
-    """Return I v in the world frame for a body inertia given in a body frame.
-
-    ``frame`` holds the body axes (x_b, y_b, z_b) expressed in the world frame (the rows
-    of C^T, where C = [x_b y_b z_b]); ``inertia`` is (Ixx, Iyy, Izz, Ixy, Ixz, Iyz) in
-    that frame. Computes C I C^T v without forming the 3x3 world tensor.
-    """
-    ixx, iyy, izz, ixy, ixz, iyz = inertia
-    bx, by, bz = dot(frame[0], v), dot(frame[1], v), dot(frame[2], v)
-    lx = ixx * bx + ixy * by + ixz * bz
-    ly = ixy * bx + iyy * by + iyz * bz
-    lz = ixz * bx + iyz * by + izz * bz
-    x, y, z = frame
-    return (x[0] * lx + y[0] * ly + z[0] * lz,
-            x[1] * lx + y[1] * ly + z[1] * lz,
-            x[2] * lx + y[2] * ly + z[2] * lz)
