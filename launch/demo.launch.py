@@ -2,7 +2,8 @@
 # Licensed under the Apache License, Version 2.0
 """The whole chain: the paper's circle (trajectory_publisher) into the dynamics node.
 
-``ros2 launch pm5dyn_ros demo.launch.py load_case:=b rate:=1000.0``; watch
+``ros2 launch pm5dyn_ros demo.launch.py load_case:=b rate:=1000.0``
+(``mode:=trajectory chunk_size:=10`` streams MultiDOFJointTrajectory chunks instead); watch
 ``ros2 topic echo /feedforward/forces`` and ``ros2 topic echo /diagnostics``.
 """
 
@@ -24,6 +25,10 @@ def generate_launch_description() -> LaunchDescription:
                               description='paper load case a, b or c'),
         DeclareLaunchArgument('rate', default_value='1000.0',
                               description='trajectory sample rate [Hz]'),
+        DeclareLaunchArgument('mode', default_value='three_topics',
+                              description='three_topics or trajectory'),
+        DeclareLaunchArgument('chunk_size', default_value='1',
+                              description='points per desired_trajectory message'),
         DeclareLaunchArgument('namespace', default_value='',
                               description='namespace of both nodes'),
     ]
@@ -34,5 +39,7 @@ def generate_launch_description() -> LaunchDescription:
         package='pm5dyn_ros', executable='trajectory_publisher', name='trajectory_publisher',
         namespace=LaunchConfiguration('namespace'), output='screen',
         parameters=[{'load_case': LaunchConfiguration('load_case'),
-                     'rate': LaunchConfiguration('rate')}])
+                     'rate': LaunchConfiguration('rate'),
+                     'mode': LaunchConfiguration('mode'),
+                     'chunk_size': LaunchConfiguration('chunk_size')}])
     return LaunchDescription(args + [dynamics, publisher])

@@ -5,7 +5,8 @@
 ``DiagnosticsReporter.report`` is called about once a second with the processor's
 ``ProcessorStats``; the level reflects what happened since the previous report:
 
-* ERROR: a sample or an external wrench was rejected;
+* ERROR: a sample (a trajectory point counts as a sample) or an external wrench was
+  rejected;
 * WARN: a sample was dropped (incomplete), a duplicate or late part arrived, the yaw
   disagreed with the constraint (warn mode), or an expired wrench was replaced by zero;
 * OK otherwise (``idle`` when no sample was computed).
@@ -72,6 +73,11 @@ class DiagnosticsReporter:
             if wrench_rejected:
                 parts.append(f'{wrench_rejected} external wrenches rejected')
             parts.append(f'last: {stats.last_rejection}')
+        if delta('trajectories_rejected'):
+            parts.append(f"{delta('trajectories_rejected')} trajectory messages not published")
+        if delta('trajectories_partial'):
+            parts.append(f"{delta('trajectories_partial')} trajectory messages published "
+                         'without their rejected points')
         for name, label in _WARN_FIELDS:
             n = delta(name)
             if n:
@@ -102,6 +108,12 @@ class DiagnosticsReporter:
             ('last_condition_number', _number(stats.last_condition_number)),
             ('last_min_stroke_margin_m', _number(stats.last_min_stroke_margin)),
             ('last_min_stroke_margin_leg', str(stats.last_min_stroke_margin_leg or 'n/a')),
+            ('trajectories_computed', str(stats.trajectories_computed)),
+            ('trajectories_rejected', str(stats.trajectories_rejected)),
+            ('trajectories_partial', str(stats.trajectories_partial)),
+            ('trajectory_points_withheld', str(stats.trajectory_points_withheld)),
+            ('trajectory_compute_time_p50_us', _number(stats.trajectory_time_p50_us)),
+            ('trajectory_compute_time_p99_us', _number(stats.trajectory_time_p99_us)),
             ('last_rejection', stats.last_rejection),
             ('last_warning', stats.last_warning),
         ]

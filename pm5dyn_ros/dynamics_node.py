@@ -119,16 +119,20 @@ class DynamicsNode(Node):
             types.Vector3Stamped, 'feedforward/upu_constraint_torque', qos)
         self._pub_torque_scalar = self.create_publisher(
             types.Float64, 'feedforward/upu_constraint_torque_scalar', qos)
-        self._pub_trajectory = None
-        if config.publish_joint_trajectory:
-            self._pub_trajectory = self.create_publisher(
-                types.JointTrajectory, 'feedforward/joint_trajectory', qos)
+        # Always: the output of desired_trajectory; three-topic samples only with
+        # publish_joint_trajectory.
+        self._pub_trajectory = self.create_publisher(
+            types.JointTrajectory, 'feedforward/joint_trajectory', qos)
+        self._pub_torque_trajectory = self.create_publisher(
+            types.JointTrajectory, 'feedforward/upu_constraint_torque_trajectory', qos)
         self._pub_diagnostics = self.create_publisher(types.DiagnosticArray, '/diagnostics',
                                                       10)
         self.create_subscription(types.PoseStamped, 'desired_pose', self._on_pose, qos)
         self.create_subscription(types.TwistStamped, 'desired_twist', self._on_twist, qos)
         self.create_subscription(types.AccelStamped, 'desired_accel', self._on_accel, qos)
         self.create_subscription(types.WrenchStamped, 'external_wrench', self._on_wrench, qos)
+        self.create_subscription(types.MultiDOFJointTrajectory, 'desired_trajectory',
+                                 self._on_trajectory, qos)
         self.create_timer(period, self._publish_diagnostics)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.get_logger().info(
@@ -191,8 +195,24 @@ class DynamicsNode(Node):
         self._pub_joint_state.publish(out.joint_state)
         self._pub_torque.publish(out.constraint_torque)
         self._pub_torque_scalar.publish(out.constraint_torque_scalar)
-        if self._pub_trajectory is not None and out.joint_trajectory is not None:
+        if out.joint_trajectory is not None:
             self._pub_trajectory.publish(out.joint_trajectory)
+
+    def _on_trajectory(self, msg: Any) -> None:
+        outcome = self._processor.add_trajectory(msg)
+        if outcome.outputs is not None:
+            self._pub_trajectory.publish(outcome.outputs.joint_trajectory)
+            self._pub_torque_trajectory.publish(outcome.outputs.constraint_torque_trajectory)
+        log = self.get_logger()
+        if outcome.rejections:
+            first = outcome.rejections[0]
+            what = ('published without them' if outcome.outputs is not None
+                    else 'message not published')
+            log.error(f'desired_trajectory {outcome.stamp_ns} ns: {len(outcome.rejections)} '
+                      f'point(s) rejected ({what}); first: {first.message}',
+                      throttle_duration_sec=THROTTLE_S)
+        for notice in outcome.warnings:
+            log.warning(notice.message, throttle_duration_sec=THROTTLE_S)
 
     def _publish_diagnostics(self) -> None:
         report = self._reporter.report(self._processor.stats())
