@@ -429,13 +429,14 @@ def _solve_transposed(jac: List[List[Scalar]],
                       q: List[Scalar]) -> Tuple[List[Scalar], Scalar]:
     """Return f = -J^-T q and the 1-norm condition number of J (inf if singular)."""
     if not kin.is_batch(q[0]):
-        mat = np.array(jac)
         try:
-            inv = np.linalg.inv(mat)
+            inv = np.linalg.inv(np.array(jac)).tolist()
         except np.linalg.LinAlgError:
             return [math.nan] * 5, math.inf
-        f = (-(np.array(q) @ inv)).tolist()
-        cond = float(_max(_sum(np.abs(mat), 0))) * float(_max(_sum(np.abs(inv), 0)))
+        # f_k = -sum_j inv[j][k] q_j; 1-norms are the largest column sums of |.|.
+        f = [-(q[0] * inv[0][k] + q[1] * inv[1][k] + q[2] * inv[2][k] + q[3] * inv[3][k]
+               + q[4] * inv[4][k]) for k in range(5)]
+        cond = _norm1(jac) * _norm1(inv)
         return f, cond if math.isfinite(cond) else math.inf
     mat = np.stack([np.stack(row, axis=-1) for row in jac], axis=-2)  # (N, 5, 5)
     finite = np.isfinite(mat).all(axis=(1, 2))
@@ -453,7 +454,10 @@ def _solve_transposed(jac: List[List[Scalar]],
     return list(f.T), cond
 
 
-_sum, _max = np.add.reduce, np.maximum.reduce  # ufunc methods: no wrapper overhead
+def _norm1(m: List[List[float]]) -> float:
+    """Return the 1-norm (largest absolute column sum) of a 5x5 nested list."""
+    return max([abs(m[0][k]) + abs(m[1][k]) + abs(m[2][k]) + abs(m[3][k]) + abs(m[4][k])
+                for k in range(5)])
 
 
 def _inv_each(mats: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:

@@ -164,28 +164,28 @@ def platform_motion(model: 'Model', x: Sequence[Scalar], xd: Sequence[Scalar],
     u1 = model.upu_base_axis
     w = _rotate(rot, model.upu_platform_axis)
     r1 = _rotate(rot, model.platform_joints[0])
-    d1 = sub(add(p, r1), model.base_joints[0])
-    kvec = cross(u1, d1)
+    kvec = cross(u1, sub(add(p, r1), model.base_joints[0]))  # u1 x d_1
     g_p = cross(w, u1)
     g_w = add(cross(w, kvec), cross(r1, g_p))
-    dc_dgamma = dot(g_w, e3)
-    gain_rot = (-dot(g_w, e1) / dc_dgamma, -dot(g_w, e2) / dc_dgamma)
-    gain = (-g_p[0] / dc_dgamma, -g_p[1] / dc_dgamma, -g_p[2] / dc_dgamma) + gain_rot
+    inv_dc = -1.0 / (g_w[0] * e3[0] + g_w[1] * e3[1] + g_w[2] * e3[2])  # -1 / (g_w . e3)
+    gain = (g_p[0] * inv_dc, g_p[1] * inv_dc, g_p[2] * inv_dc, g_w[0] * inv_dc,
+            (g_w[1] * e2[1] + g_w[2] * e2[2]) * inv_dc)  # e1 = x_A, e2 = (0, ca, sa)
     vel = (xd[0], xd[1], xd[2])
-    gamma_d = (gain[0] * xd[0] + gain[1] * xd[1] + gain[2] * xd[2] + gain[3] * xd[3]
-               + gain[4] * xd[4])
-    omega_12 = add(scale(e1, xd[3]), scale(e2, xd[4]))
+    ad, bd = xd[3], xd[4]
+    gamma_d = (gain[0] * xd[0] + gain[1] * xd[1] + gain[2] * xd[2] + gain[3] * ad
+               + gain[4] * bd)
+    omega_12 = (ad, bd * e2[1], bd * e2[2])  # alphadot e1 + betadot e2
     omega = axpy(gamma_d, e3, omega_12)
     # omegadot = alphaddot e1 + betaddot e2 + gammaddot e3 + alphadot betadot e1 x e2
-    #            + gammadot (alphadot e1 + betadot e2) x e3
-    bias = axpy(xd[3] * xd[4], cross(e1, e2), scale(cross(omega_12, e3), gamma_d))
-    omega_d0 = add(add(scale(e1, xdd[3]), scale(e2, xdd[4])), bias)
+    #            + gammadot (alphadot e1 + betadot e2) x e3, with e1 x e2 = (0, -sa, ca)
+    bias = axpy(gamma_d, cross(omega_12, e3), (0.0 * ad, -ad * bd * sa, ad * bd * ca))
+    omega_d0 = (xdd[3] + bias[0], xdd[4] * e2[1] + bias[1], xdd[4] * e2[2] + bias[2])
     acc = (xdd[0], xdd[1], xdd[2])
     w_d = cross(omega, w)
     d1_d = add(vel, cross(omega, r1))
     h = (dot(cross(omega, w_d), kvec) + 2.0 * dot(w_d, cross(u1, d1_d))
          + dot(w, cross(u1, cross(omega, cross(omega, r1)))))
-    gamma_dd = -(dot(g_p, acc) + dot(g_w, omega_d0) + h) / dc_dgamma
+    gamma_dd = (dot(g_p, acc) + dot(g_w, omega_d0) + h) * inv_dc
     omega_d = axpy(gamma_dd, e3, omega_d0)
     return PlatformMotion(p, rot, gamma, gamma_d, gamma_dd, vel, omega, acc, omega_d,
                           (e1, e2, e3), gain, ok, w, r1)
