@@ -111,6 +111,23 @@ def test_batch_equals_single_sample(model: Model) -> None:
     assert batch.status[6] & Status.STROKE_LIMIT
 
 
+def test_batch_with_per_sample_wrench_frames(model: Model) -> None:
+    """A bool frame mask gives each sample the result of its own frame."""
+    states = random_valid_states(model, seed=24, count=50)
+    x, xd, xdd = (np.array(a) for a in zip(*states))
+    rng = np.random.default_rng(24)
+    force, moment = rng.normal(0, 200, (50, 3)), rng.normal(0, 50, (50, 3))
+    mask = rng.random(50) < 0.5
+    mixed = inverse_dynamics_batch(model, x, xd, xdd, force, moment, mask)
+    base = inverse_dynamics_batch(model, x, xd, xdd, force, moment, WrenchFrame.BASE)
+    plat = inverse_dynamics_batch(model, x, xd, xdd, force, moment, WrenchFrame.PLATFORM)
+    np.testing.assert_array_equal(mixed.f[mask], plat.f[mask])
+    np.testing.assert_array_equal(mixed.f[~mask], base.f[~mask])
+    assert not np.allclose(plat.f, base.f)
+    with pytest.raises(ValueError, match='bool array'):
+        inverse_dynamics_batch(model, x, xd, xdd, force, moment, mask[:10])
+
+
 def test_stroke_violation_is_flagged_with_leg_and_excess(model: Model) -> None:
     """A pose beyond the strokes is flagged; raise_for_status names leg and excess."""
     res = inverse_dynamics(model, (0.0, 0.0, 1.45, 0.0, 0.0), np.zeros(5), np.zeros(5))

@@ -156,11 +156,14 @@ def inverse_dynamics(model: Model, x: Sequence[float], xd: Sequence[float],
 def inverse_dynamics_batch(model: Model, x: np.ndarray, xd: np.ndarray, xdd: np.ndarray,
                            force: Optional[np.ndarray] = None,
                            moment: Optional[np.ndarray] = None,
-                           frame: WrenchFrame = WrenchFrame.PLATFORM) -> DynamicsResult:
+                           frame: Union[WrenchFrame, np.ndarray] = WrenchFrame.PLATFORM,
+                           ) -> DynamicsResult:
     """Return the results for N samples at once: x, xd, xdd (N, 5); force, moment (N, 3).
 
     The same computation as ``inverse_dynamics``, vectorised over samples; invalid
-    samples are flagged in ``status`` and their outputs are NaN.
+    samples are flagged in ``status`` and their outputs are NaN. ``frame`` is one
+    WrenchFrame for all samples, or a boolean array (N,) that is True where a sample's
+    wrench is given in the platform frame and False where in the base frame.
     """
     x, xd, xdd = (_as_batch(a, 5, name) for a, name in ((x, 'x'), (xd, 'xd'), (xdd, 'xdd')))
     n = x.shape[0]
@@ -178,12 +181,19 @@ def inverse_dynamics_batch(model: Model, x: np.ndarray, xd: np.ndarray, xdd: np.
         xdd[bad_input] = 0.0
         force = np.where(bad_input[:, None], 0.0, force)
         moment = np.where(bad_input[:, None], 0.0, moment)
+    if not isinstance(frame, WrenchFrame):
+        frame = np.asarray(frame)
+        if frame.shape != (n,) or frame.dtype != bool:
+            raise ValueError(f'frame must be a WrenchFrame or a bool array of shape ({n},), '
+                             f'got {frame.dtype} {frame.shape}')
     parts = []
     with np.errstate(all='ignore'):
         for start in range(0, max(n, 1), BATCH_CHUNK):
             cols = [list(np.ascontiguousarray(a[start:start + BATCH_CHUNK].T))
                     for a in (x, xd, xdd, force, moment)]
-            parts.append(_package_batch(model, _solve(model, *cols, frame)))
+            chunk_frame = (frame if isinstance(frame, WrenchFrame)
+                           else frame[start:start + BATCH_CHUNK])
+            parts.append(_package_batch(model, _solve(model, *cols, chunk_frame)))
     res = parts[0] if len(parts) == 1 else DynamicsResult(**{
         f.name: np.concatenate([getattr(p, f.name) for p in parts])
         for f in dataclasses.fields(DynamicsResult)})
@@ -203,12 +213,22 @@ def _as_batch(a: np.ndarray, width: int, name: str, n: Optional[int] = None) -> 
 
 
 def _external_wrench(motion: kin.PlatformMotion, force: Vec3, moment: Vec3,
-                     frame: WrenchFrame) -> Tuple[Vec3, Vec3]:
-    """Return the external wrench in {A} with its moment about O_B (paper eqs. 34-35)."""
+                     frame: Union[WrenchFrame, np.ndarray]) -> Tuple[Vec3, Vec3]:
+    """Return the external wrench in {A} with its moment about O_B (paper eqs. 34-35).
+
+    ``frame`` is a WrenchFrame, or (batch) a boolean array: True where the sample's wrench
+    is in {B}.
+    """
     if frame is WrenchFrame.PLATFORM:
         rot = motion.rot
         return kin._rotate(rot, force), kin._rotate(rot, moment)
-    return force, sub(moment, cross(motion.p, force))
+    base = (force, sub(moment, cross(motion.p, force)))
+    if frame is WrenchFrame.BASE:
+        return base
+    rot = motion.rot
+    platform = (kin._rotate(rot, force), kin._rotate(rot, moment))
+    return tuple(tuple(np.where(frame, pc, bc) for pc, bc in zip(pv, bv))  # type: ignore
+                 for pv, bv in zip(platform, base))
 
 
 def _inertial_moment(frame: kin.Mat3, inertia: Tuple[float, ...], omega: Vec3,
@@ -359,7 +379,7 @@ class _Outputs:
 
 
 def _solve(model: Model, x: Sequence[Scalar], xd: Sequence[Scalar], xdd: Sequence[Scalar],
-           force: Vec3, moment: Vec3, frame: WrenchFrame) -> _Outputs:
+           force: Vec3, moment: Vec3, frame: Union[WrenchFrame, np.ndarray]) -> _Outputs:
     """Run kinematics, virtual work and platform equilibrium on floats or arrays."""
     motion = kin.platform_motion(model, x, xd, xdd)
     legs = kin.leg_kinematics(model, motion)
