@@ -22,7 +22,7 @@ from pm5dyn_ros import paper  # noqa: E402
 from pm5dyn_ros.core import inverse_dynamics_batch, Model, WrenchFrame  # noqa: E402
 from pm5dyn_ros.dynamics_node import DynamicsNode  # noqa: E402
 from pm5dyn_ros.messages import (  # noqa: E402
-    MessageTypes, stamp_to_ns, task_messages, wrench_message,
+    MessageTypes, stamp_to_ns, task_messages, task_trajectory_message, wrench_message,
 )
 
 QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE,
@@ -118,3 +118,40 @@ def test_descriptors_name_units_and_read_only(ros):
     assert desc.floating_point_range[0].from_value == 0.0
     assert node.describe_parameter('model.geometry.base_joints').read_only
     assert node.describe_parameter('qos_depth').read_only
+
+
+def test_desired_trajectory_chunk_and_stream_give_core_forces(ros):
+    node, client, executor = ros
+    types = MessageTypes.from_ros()
+    pub = client.create_publisher(types.MultiDOFJointTrajectory, 'desired_trajectory', QOS)
+    trajectories, torques = [], []
+    client.create_subscription(types.JointTrajectory, 'feedforward/joint_trajectory',
+                               trajectories.append, QOS)
+    client.create_subscription(types.JointTrajectory,
+                               'feedforward/upu_constraint_torque_trajectory',
+                               torques.append, QOS)
+    assert _spin_until(executor, lambda: pub.get_subscription_count() > 0)
+    times = np.arange(6) / 1000.0
+    x, xd, xdd = paper.circle_trajectory(times)
+    model = Model.default()
+    ref = inverse_dynamics_batch(model, x, xd, xdd)
+    tfs = np.round(times * 1e9).astype(np.int64)
+    stamp = 2_000_000_000
+    pub.publish(task_trajectory_message(types, model, stamp, 'base', 'platform', tfs, x, xd,
+                                        xdd))
+    for i in range(2):  # one-point stream
+        pub.publish(task_trajectory_message(types, model, stamp + int(tfs[i]) + 10**9, 'base',
+                                            'platform', [0], x[i:i + 1], xd[i:i + 1],
+                                            xdd[i:i + 1]))
+    assert _spin_until(executor, lambda: len(trajectories) >= 3 and len(torques) >= 3)
+    chunk = trajectories[0]
+    assert stamp_to_ns(chunk.header.stamp) == stamp and len(chunk.points) == 6
+    for k, point in enumerate(chunk.points):
+        np.testing.assert_allclose(point.effort, ref.f[k], rtol=1e-9, atol=1e-9)
+        np.testing.assert_allclose(point.positions, ref.l[k], rtol=1e-12)
+        assert stamp_to_ns(point.time_from_start) == tfs[k]
+        assert torques[0].points[k].effort[0] == pytest.approx(ref.tau_c[k], abs=1e-9)
+    for i in range(2):
+        np.testing.assert_allclose(trajectories[1 + i].points[0].effort, ref.f[i],
+                                   rtol=1e-9, atol=1e-9)
+    assert node.processor.stats().trajectories_computed == 3
