@@ -13,7 +13,11 @@ Input conversion (``pose_from_msg``, ``twist_from_msg``, ``accel_from_msg``,
 ``wrench_from_msg``) validates the numbers and raises ``MessageError`` naming the field and
 value. Output building (``OutputBuilder``) turns one ``DynamicsResult`` into the node's
 output messages; ``motion_messages`` / ``wrench_message`` build the input messages (used by
-the trajectory publisher and the offline trajectory tool).
+the trajectory publisher and the offline trajectory tool). The desired_trajectory input
+(MultiDOFJointTrajectory) is read by ``trajectory_point_sample`` (one point, the same
+samples as the three topics) and ``trajectory_arrays`` (a chunk, as arrays), built by
+``trajectory_message`` / ``task_trajectory_message``; ``OutputBuilder.trajectory`` builds
+its two JointTrajectory outputs.
 """
 
 from __future__ import annotations

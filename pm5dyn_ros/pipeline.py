@@ -8,6 +8,8 @@ classes); each pose/twist/accel is converted and validated on arrival, paired by
 (``pairing.StampSynchronizer``) and, once its sample is complete, ``process`` projects it
 onto the task coordinates, applies the yaw rule, computes the inverse dynamics and builds
 the output messages, or rejects the sample with a reason that names the field and value.
+``add_trajectory`` takes a desired_trajectory MultiDOFJointTrajectory (one point: the
+same float path; many: one batch call) and applies the same rules per point.
 The node publishes what comes out; the replay tool writes it to a bag. Counters and
 compute-time percentiles feed the diagnostics (``diagnostics.DiagnosticsReporter``).
 """
