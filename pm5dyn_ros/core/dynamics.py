@@ -293,8 +293,8 @@ def _ups_leg_force(model: Model, leg: kin.Leg) -> Vec3:
 
 
 def _upu_leg_wrench(model: Model, motion: kin.PlatformMotion,
-                    leg: kin.Leg) -> Tuple[Vec3, Vec3]:
-    """Return (force at P_1, moment) on the platform equivalent to UPU bodies 1-4.
+                    leg: kin.Leg) -> Tuple[Vec3, Vec3, Vec3]:
+    """Return (force at P_1, moment) on the platform equivalent to UPU bodies 1-4, and u2.
 
     Joint chain U1(theta1 about u1, theta2 about u2) - P(l along s) - U2(theta3 about u2,
     theta4 about w) (spec 3). From Pdot_1 = ldot s + l omega2 x s with
@@ -308,12 +308,17 @@ def _upu_leg_wrench(model: Model, motion: kin.PlatformMotion,
     """
     g, u1, s, length = model.gravity, model.upu_base_axis, leg.n, leg.length
     inv_l = 1.0 / length
-    u2 = kin.upu_inner_axis(model, leg)
+    # u1 x s = -c u2 with c = |u1 x s| = sqrt(1 - (u1 . s)^2), since u2 = normalize(s x u1);
+    # and u1 x u2 = (s - (u1 . s) u1) / c, so s . (u1 x u2) = c.
+    u1xs = cross(u1, s)
+    c = norm(u1xs)
+    inv_c = 1.0 / c
+    u2 = scale(u1xs, -inv_c)
     cs = dot(u1, s)
-    inv_c2 = 1.0 / (1.0 - cs * cs)
-    u1xs, u2xs = cross(u1, s), cross(u2, s)
+    u1xu2 = scale(axpy(-cs, u1, s), inv_c)
+    u2xs = cross(u2, s)
     # Joint rates and the angular velocity / acceleration of the leg (bodies 2, 3).
-    th1_d = dot(leg.v_p, u1xs) * inv_l * inv_c2
+    th1_d = -dot(leg.v_p, u2) * inv_l * inv_c
     th2_d = dot(leg.v_p, u2xs) * inv_l
     omega2 = axpy(th1_d, u1, scale(u2, th2_d))
     s_d = cross(omega2, s)
@@ -323,9 +328,8 @@ def _upu_leg_wrench(model: Model, motion: kin.PlatformMotion,
                   inv_l), centripetal)
     # alpha2 = theta1ddot u1 + theta2ddot u2 + theta1dot theta2dot u1 x u2; its part
     # normal to s is s x q. Projected on u2 (normal to s and u1) and on u1:
-    u1xu2 = cross(u1, u2)
     th2_dd = dot(q, u2xs)
-    th1_dd = (dot(q, u1xs) + th1_d * th2_d * cs * dot(s, u1xu2)) * inv_c2
+    th1_dd = (th1_d * th2_d * cs - dot(q, u2)) * inv_c
     alpha2 = add3(scale(u1, th1_dd), scale(u2, th2_dd), scale(u1xu2, th1_d * th2_d))
     s_dd = add(cross(alpha2, s), centripetal)
     # Platform U joint: omega_B = omega2 + theta3dot u2 + theta4dot w.
@@ -340,7 +344,7 @@ def _upu_leg_wrench(model: Model, motion: kin.PlatformMotion,
     # body x axis), so its share of tau_1 is -(I alpha_1 + omega_1 x I omega_1) . u1
     # = -Ixx theta1ddot.
     b2, b3, b4 = model.upu_cylinder, model.upu_piston, model.upu_platform_cross
-    m23 = _inertial_moment((cross(u2, s), u2, s), model.upu_rod_inertia, omega2, alpha2)
+    m23 = _inertial_moment((u2xs, u2, s), model.upu_rod_inertia, omega2, alpha2)
     m4 = _inertial_moment((w, u2, cross(w, u2)), b4.inertia, omega4, alpha4)
     f2 = _body_force(b2, g, scale(s_dd, b2.com_offset))
     f3 = _body_force(b3, g, axpy(-b3.com_offset, s_dd, leg.a_p))
@@ -353,9 +357,9 @@ def _upu_leg_wrench(model: Model, motion: kin.PlatformMotion,
     tau2 = dot(h, u2)
     tau3 = dot(m4, u2)
     tau_l = dot(s, add(f3, f4))
-    force = add3(scale(u1xs, tau1 * inv_l * inv_c2), scale(u2xs, (tau2 - tau3) * inv_l),
+    force = add3(scale(u2, -tau1 * inv_l * inv_c), scale(u2xs, (tau2 - tau3) * inv_l),
                  scale(s, tau_l))
-    return force, scale(u2, tau3)
+    return force, scale(u2, tau3), u2
 
 
 @dataclass(slots=True)
@@ -398,7 +402,7 @@ def _solve(model: Model, x: Sequence[Scalar], xd: Sequence[Scalar], xdd: Sequenc
     wf = add3(f_plat, f_flange, f_ext)
     wm = add3(add(cross(rc, f_plat), cross(legs[0].r, f_flange)), m_inert, m_ext)
     # Legs: equivalent forces at P_k and their moments about O_B (eqs. 46-48).
-    upu_force, upu_moment = _upu_leg_wrench(model, motion, legs[0])
+    upu_force, upu_moment, u2 = _upu_leg_wrench(model, motion, legs[0])
     leg_forces = [upu_force] + [_ups_leg_force(model, leg) for leg in legs[1:]]
     tfx, tfy, tfz = wf
     tmx, tmy, tmz = add(wm, upu_moment)
@@ -426,7 +430,7 @@ def _solve(model: Model, x: Sequence[Scalar], xd: Sequence[Scalar], xdd: Sequenc
         m1x, m1y, m1z = (m1x - ry * fz + rz * fy, m1y - rz * fx + rx * fz,
                          m1z - rx * fy + ry * fx)
     m1 = (m1x, m1y, m1z)
-    n_c = cross(motion.w, kin.upu_inner_axis(model, legs[0]))
+    n_c = cross(motion.w, u2)
     n_c = scale(n_c, 1.0 / norm(n_c))
     tau_c = dot(m1, n_c)
     f = list(f_rigid)
@@ -435,7 +439,8 @@ def _solve(model: Model, x: Sequence[Scalar], xd: Sequence[Scalar], xdd: Sequenc
             f[k] = (f[k] + model.viscous[k] * leg.length_d + model.reflected_mass[k]
                     * leg.length_dd + model.coulomb[k]
                     * kin.tanh(leg.length_d / model.coulomb_velocity))
-    margin = [kin.minimum(leg.length - lo, hi - leg.length)
+    lower = np.minimum if kin.is_batch(motion.gamma) else min
+    margin = [lower(leg.length - lo, hi - leg.length)
               for leg, lo, hi in zip(legs, model.stroke_min, model.stroke_max)]
     return _Outputs(
         f=f, f_rigid=f_rigid, tau_c=tau_c, tau_c_vec=scale(n_c, tau_c), upu_moment=m1,
@@ -499,17 +504,15 @@ def _status(model: Model, out: _Outputs, finite_out: Scalar) -> Scalar:
     Where the UPU chain is not solvable every other output is meaningless, so that flag
     stands alone.
     """
-    worst = out.stroke_margin[0]
-    for m in out.stroke_margin[1:]:
-        worst = kin.minimum(worst, m)
     if kin.is_batch(out.cond):
+        worst = np.minimum.reduce(out.stroke_margin)
         code = (np.where(worst < 0.0, int(Status.STROKE_LIMIT), 0)
                 | np.where(out.cond > model.max_condition_number, int(Status.SINGULAR), 0)
                 | np.where(finite_out, 0, int(Status.NON_FINITE_OUTPUT)))
         return np.where(out.solvable, code, int(Status.CONSTRAINT_UNSOLVABLE))
     if not out.solvable:
         return int(Status.CONSTRAINT_UNSOLVABLE)
-    return ((int(Status.STROKE_LIMIT) if worst < 0.0 else 0)
+    return ((int(Status.STROKE_LIMIT) if min(out.stroke_margin) < 0.0 else 0)
             | (int(Status.SINGULAR) if out.cond > model.max_condition_number else 0)
             | (0 if finite_out else int(Status.NON_FINITE_OUTPUT)))
 

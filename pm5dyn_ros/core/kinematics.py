@@ -52,13 +52,6 @@ def tanh(x: Scalar) -> Scalar:
     return np.tanh(x) if is_batch(x) else math.tanh(x)
 
 
-def minimum(a: Scalar, b: Scalar) -> Scalar:
-    """Return the elementwise minimum of a and b."""
-    if is_batch(a) or is_batch(b):
-        return np.minimum(a, b)
-    return a if a <= b else b
-
-
 def euler_rotation(sa: Scalar, ca: Scalar, sb: Scalar, cb: Scalar,
                    sg: Scalar, cg: Scalar) -> Mat3:
     """Return R = Rx(alpha) Ry(beta) Rz(gamma) from sines and cosines (paper eq. 2)."""
