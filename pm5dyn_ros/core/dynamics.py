@@ -221,12 +221,12 @@ def _external_wrench(motion: kin.PlatformMotion, force: Vec3, moment: Vec3,
     """
     if frame is WrenchFrame.PLATFORM:
         rot = motion.rot
-        return kin._rotate(rot, force), kin._rotate(rot, moment)
+        return kin.rotate(rot, force), kin.rotate(rot, moment)
     base = (force, sub(moment, cross(motion.p, force)))
     if frame is WrenchFrame.BASE:
         return base
     rot = motion.rot
-    platform = (kin._rotate(rot, force), kin._rotate(rot, moment))
+    platform = (kin.rotate(rot, force), kin.rotate(rot, moment))
     return tuple(tuple(np.where(frame, pc, bc) for pc, bc in zip(pv, bv))  # type: ignore
                  for pv, bv in zip(platform, base))
 
@@ -389,7 +389,7 @@ def _solve(model: Model, x: Sequence[Scalar], xd: Sequence[Scalar], xdd: Sequenc
     legs = kin.leg_kinematics(model, motion)
     g = model.gravity
     # Platform (with the UPU flange, body 5): wrench at O_B, moment about O_B (eqs. 31-35).
-    rc = kin._rotate(motion.rot, model.platform_com)
+    rc = kin.rotate(motion.rot, model.platform_com)
     _, a_c = kin.point_motion(motion, rc)
     f_plat = _body_force(model.platform, g, a_c)
     f_flange = _body_force(model.upu_flange, g, legs[0].a_p)

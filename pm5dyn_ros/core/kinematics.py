@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING, List, Sequence, Tuple
 import numpy as np
 
 from pm5dyn_ros.core.vec3 import (
-    add, axpy, cross, dot, Mat3, norm, Scalar, scale, sub, Vec3,
+    add, axpy, cross, dot, Mat3, Scalar, scale, sub, Vec3,
 )
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -155,8 +155,8 @@ def platform_motion(model: 'Model', x: Sequence[Scalar], xd: Sequence[Scalar],
     rot = euler_rotation(sa, ca, sb, cb, sg, cg)
     e1, e2, e3 = euler_axes(sa, ca, sb, cb)
     u1 = model.upu_base_axis
-    w = _rotate(rot, model.upu_platform_axis)
-    r1 = _rotate(rot, model.platform_joints[0])
+    w = rotate(rot, model.upu_platform_axis)
+    r1 = rotate(rot, model.platform_joints[0])
     kvec = cross(u1, sub(add(p, r1), model.base_joints[0]))  # u1 x d_1
     g_p = cross(w, u1)
     g_w = add(cross(w, kvec), cross(r1, g_p))
@@ -184,7 +184,7 @@ def platform_motion(model: 'Model', x: Sequence[Scalar], xd: Sequence[Scalar],
                           (e1, e2, e3), gain, ok, w, r1)
 
 
-def _rotate(rot: Mat3, v: Sequence[float]) -> Vec3:
+def rotate(rot: Mat3, v: Sequence[float]) -> Vec3:
     """Return R v for a constant vector v (rows of R times v)."""
     return (rot[0][0] * v[0] + rot[0][1] * v[1] + rot[0][2] * v[2],
             rot[1][0] * v[0] + rot[1][1] * v[1] + rot[1][2] * v[2],
@@ -283,12 +283,6 @@ def upu_gimbal_ok(model: 'Model', leg1: Leg) -> Scalar:
     """Return False where the UPU base U joint is at gimbal lock (u1 parallel to s)."""
     cs = dot(model.upu_base_axis, leg1.n)
     return 1.0 - cs * cs > UPU_GIMBAL_TOL
-
-
-def upu_inner_axis(model: 'Model', leg1: Leg) -> Vec3:
-    """Return u2 = normalize(d_1 x u1), the parallel inner axes of both UPU U joints."""
-    u2 = cross(leg1.n, model.upu_base_axis)
-    return scale(u2, 1.0 / norm(u2))
 
 
 def _atan2(y: Scalar, x: Scalar) -> Scalar:
