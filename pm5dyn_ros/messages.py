@@ -374,7 +374,8 @@ _TRANSFORM_VALUES = operator.attrgetter(
     'rotation.z', 'rotation.w')
 _TWIST_VALUES = operator.attrgetter('linear.x', 'linear.y', 'linear.z', 'angular.x',
                                     'angular.y', 'angular.z')
-_STAND_IN = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0) + (0.0,) * 12
+#: The numbers of a point that failed validation: home-like zeros, identity orientation.
+STAND_IN_ROW = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0) + (0.0,) * 12
 
 
 def trajectory_arrays(msg: Any, joint: int, quaternion_tolerance: float,
@@ -398,7 +399,7 @@ def trajectory_arrays(msg: Any, joint: int, quaternion_tolerance: float,
             tr, vel, acc = pt.transforms[joint], pt.velocities[joint], pt.accelerations[joint]
         except IndexError:
             short.append(i)
-            rows.append(_STAND_IN)
+            rows.append(STAND_IN_ROW)
             continue
         rows.append(_TRANSFORM_VALUES(tr) + _TWIST_VALUES(vel) + _TWIST_VALUES(acc))
     data = np.array(rows, dtype=np.float64)
@@ -419,7 +420,7 @@ def trajectory_arrays(msg: Any, joint: int, quaternion_tolerance: float,
                 errors.append((i, exc))
             else:  # pragma: no cover - the array test and the scalar one agree
                 raise AssertionError(f'point {i} failed the array validation only')
-        data[~good] = _STAND_IN
+        data[~good] = STAND_IN_ROW
         norm[~good] = 1.0
     later = np.flatnonzero(np.diff(tfs_ns) <= 0) + 1
     if later.size:

@@ -19,7 +19,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field, fields, replace
 import math
 import time
-from typing import Any, Dict, List, Optional, Tuple
+from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -30,13 +30,13 @@ from pm5dyn_ros.core.dynamics import DynamicsResult
 from pm5dyn_ros.core.kinematics import task_from_platform
 from pm5dyn_ros.messages import (
     accel_from_msg, MessageError, MessageTypes, MotionSample, NS_PER_S, OutputBuilder,
-    Outputs, pose_from_msg, PoseSample, seconds_to_ns, stamp_to_ns, trajectory_arrays,
-    trajectory_joint_index, trajectory_point_sample, TRAJECTORY_TOPIC,
+    Outputs, pose_from_msg, PoseSample, seconds_to_ns, STAND_IN_ROW, stamp_to_ns,
+    trajectory_arrays, trajectory_joint_index, trajectory_point_sample, TRAJECTORY_TOPIC,
     TrajectoryOutputs, twist_from_msg, wrench_from_msg,
 )
 from pm5dyn_ros.pairing import (
     ACCEL, POSE, Sample, StampSynchronizer, TWIST, WRENCH_EXPIRED, WRENCH_FRESH,
-    WrenchState, WrenchTracker,
+    WrenchLookup, WrenchState, WrenchTracker,
 )
 
 DEFAULT_JOINT_NAMES = ('leg_1', 'leg_2', 'leg_3', 'leg_4', 'leg_5')
@@ -212,6 +212,60 @@ class TrajectoryOutcome:
 
 
 @dataclass(frozen=True)
+class BatchInput:
+    """N validated samples as arrays, the input of ``DynamicsProcessor.process_batch``.
+
+    ``times_ns`` (N,) sample times (stamps); ``position`` (N, 3) O_B in the base frame;
+    ``orientation`` (N, 4) unit quaternions (x, y, z, w); ``velocity``, ``omega``,
+    ``acceleration``, ``omega_dot`` (N, 3). ``errors`` are the samples refused before
+    computing (each ``Rejection`` with its index); their rows hold a harmless stand-in.
+    """
+
+    times_ns: np.ndarray
+    position: np.ndarray
+    orientation: np.ndarray
+    velocity: np.ndarray
+    omega: np.ndarray
+    acceleration: np.ndarray
+    omega_dot: np.ndarray
+    errors: Tuple[Rejection, ...] = ()
+
+
+@dataclass(frozen=True)
+class WrenchBatch:
+    """The external wrench that applies to each of N samples (the wrench rule's outcome).
+
+    ``force``, ``moment`` (N, 3), zero where none applies; ``in_platform`` (N,) True where
+    the wrench is in the platform frame; ``expired`` (N,) True where the latest wrench was
+    too old (zero applied), with its ``wrench_stamp_ns`` and ``age_ns`` for the warning.
+    """
+
+    force: np.ndarray
+    moment: np.ndarray
+    in_platform: np.ndarray
+    expired: np.ndarray
+    wrench_stamp_ns: np.ndarray
+    age_ns: np.ndarray
+
+
+@dataclass(frozen=True)
+class BatchOutcome:
+    """What became of N samples computed together.
+
+    ``x`` (N, 5) the task states the core saw; ``result`` the batch ``DynamicsResult``;
+    ``good`` (N,) True for the accepted samples (the others are in ``rejections``, each
+    with its index, in index order); ``warnings`` as for one sample.
+    """
+
+    times_ns: np.ndarray
+    x: np.ndarray
+    result: DynamicsResult
+    good: np.ndarray
+    rejections: Tuple[Rejection, ...]
+    warnings: Tuple[Notice, ...]
+
+
+@dataclass(frozen=True)
 class ProcessorStats:
     """A snapshot of the processor's counters for the diagnostics (totals since start)."""
 
@@ -236,6 +290,7 @@ class ProcessorStats:
     trajectory_points_withheld: int = 0
     trajectory_time_p50_us: float = math.nan
     trajectory_time_p99_us: float = math.nan
+    paired: int = 0  # complete three-topic samples
 
 
 @dataclass
@@ -263,6 +318,23 @@ _STATUS_CODES = (
     (Status.SINGULAR, 'singular'),
     (Status.NON_FINITE_OUTPUT, 'non_finite_output'),
 )
+
+#: What each rejection code means (summaries print it beside the code, the counters' key).
+REJECTION_REASONS: Dict[str, str] = {
+    'invalid_input': 'NaN or inf in a field, or a missing entry',
+    'zero_quaternion': 'zero orientation quaternion',
+    'unnormalized_quaternion': 'quaternion norm off 1 by more than quaternion_tolerance',
+    'unknown_frame_id': 'frame_id is not the base (wrench: nor the platform) frame',
+    'euler_singularity': "beta = +-90 deg, X-Y'-Z'' angles undefined",
+    'stroke_limit': 'leg outside its stroke',
+    'singular': 'near-singular pose (condition number above the limit)',
+    'constraint_unsolvable': 'UPU constraint unsolvable',
+    'non_finite_output': 'the computation overflowed',
+    'yaw_disagreement': 'yaw disagrees with the UPU constraint (strict_yaw)',
+    'time_not_increasing': 'time_from_start not later than the previous point',
+    'unknown_joint': 'platform_joint not in joint_names',
+    'empty_trajectory': 'trajectory without points',
+}
 
 #: |beta| above this (rad) is the X-Y'-Z'' Euler singularity (cos beta < 1e-6).
 _BETA_LIMIT = math.pi / 2 - 1e-6
@@ -348,6 +420,9 @@ class DynamicsProcessor:
         self._sync = StampSynchronizer(seconds_to_ns(config.sync_tolerance), config.queue_size)
         self._wrenches = WrenchTracker(seconds_to_ns(config.wrench_timeout))
         self._builder = self._make_builder(config)
+        self._converters: Dict[str, Callable[[Any], Any]] = {
+            POSE: lambda m: pose_from_msg(m, self._config.quaternion_tolerance),
+            TWIST: twist_from_msg, ACCEL: accel_from_msg}
 
     # ------------------------------------------------------------------ configuration
 
@@ -395,31 +470,18 @@ class DynamicsProcessor:
 
     def add_pose(self, msg: Any) -> Optional[SampleOutcome]:
         """Take a PoseStamped; return the outcome of the sample it completes, if any."""
-        try:
-            item: Any = pose_from_msg(msg, self._config.quaternion_tolerance)
-        except MessageError as exc:
-            item = exc
-        return self._add(POSE, msg, item)
+        return self._add(POSE, msg)
 
     def add_twist(self, msg: Any) -> Optional[SampleOutcome]:
         """Take a TwistStamped; return the outcome of the sample it completes, if any."""
-        try:
-            item: Any = twist_from_msg(msg)
-        except MessageError as exc:
-            item = exc
-        return self._add(TWIST, msg, item)
+        return self._add(TWIST, msg)
 
     def add_accel(self, msg: Any) -> Optional[SampleOutcome]:
         """Take an AccelStamped; return the outcome of the sample it completes, if any."""
-        try:
-            item: Any = accel_from_msg(msg)
-        except MessageError as exc:
-            item = exc
-        return self._add(ACCEL, msg, item)
+        return self._add(ACCEL, msg)
 
-    def _add(self, kind: str, msg: Any, item: Any) -> Optional[SampleOutcome]:
-        part = (msg.header.frame_id, item)
-        sample = self._sync.add(kind, stamp_to_ns(msg.header.stamp), part)
+    def _add(self, kind: str, msg: Any) -> Optional[SampleOutcome]:
+        sample = self.pair(kind, msg)
         return None if sample is None else self.process(sample)
 
     def add_wrench(self, msg: Any) -> Optional[Rejection]:
@@ -526,28 +588,142 @@ class DynamicsProcessor:
 
     def _trajectory_chunk(self, msg: Any, joint: int, stamp: int, warnings: List[Notice]
                           ) -> Tuple[np.ndarray, DynamicsResult, List[Rejection]]:
-        """Many points: arrays, one batch call, the same rules on arrays."""
-        cfg = self._config
-        chunk = trajectory_arrays(msg, joint, cfg.quaternion_tolerance)
+        """Many points: arrays, then the shared batch path (``process_batch``)."""
+        chunk = trajectory_arrays(msg, joint, self._config.quaternion_tolerance)
         times = chunk.time_from_start_ns + stamp
-        bad: Dict[int, Rejection] = {i: Rejection(e.code, str(e), i) for i, e in chunk.errors}
-        p, q = chunk.position.T, chunk.orientation.T
+        batch = BatchInput(times, chunk.position, chunk.orientation, chunk.velocity,
+                           chunk.omega, chunk.acceleration, chunk.omega_dot,
+                           tuple(Rejection(e.code, str(e), i) for i, e in chunk.errors))
+        out = self.process_batch(batch, self.wrenches_at(times), joint)
+        warnings.extend(out.warnings)
+        return times, out.result, list(out.rejections)
+
+    # ------------------------------------------------------------------ batch path
+
+    def pair(self, kind: str, msg: Any) -> Optional[Sample]:
+        """Convert and pair a pose/twist/accel (``kind`` POSE/TWIST/ACCEL), not computing.
+
+        Returns the sample it completes, if any, for ``process_samples`` (the replay);
+        ``add_pose``/``add_twist``/``add_accel`` are this plus ``process``.
+        """
+        convert = self._converters[kind]
+        try:
+            item: Any = convert(msg)
+        except MessageError as exc:
+            item = exc
+        return self._sync.add(kind, stamp_to_ns(msg.header.stamp),
+                              (msg.header.frame_id, item))
+
+    def wrench_for(self, stamp_ns: int) -> WrenchLookup:
+        """Return the external wrench that applies to a sample completed now at ``stamp_ns``.
+
+        The same rule as a live sample (the latest stored wrench not later than the
+        stamp); call it when ``pair`` returns the sample, before later wrenches arrive.
+        """
+        return self._wrenches.lookup(stamp_ns)
+
+    def wrenches_at(self, times_ns: np.ndarray) -> WrenchBatch:
+        """Return the wrenches that apply at the N point times of one trajectory message.
+
+        Non-destructive within the message; the wrenches older than the one that applies
+        at the earliest time are forgotten afterwards.
+        """
+        times = np.asarray(times_ns, dtype=np.int64)
+        n = times.shape[0]
+        look = self._wrenches.lookup_many(times)
+        force, moment = np.zeros((n, 3)), np.zeros((n, 3))
+        in_platform = np.ones(n, dtype=bool)  # zero wrench: the frame does not matter
+        fresh = look.state == WRENCH_FRESH
+        if fresh.any():
+            table = look.wrenches
+            forces = np.array([w[1] for w in table], dtype=np.float64)
+            moments = np.array([w[2] for w in table], dtype=np.float64)
+            platform = np.array([w[0] is WrenchFrame.PLATFORM for w in table])
+            idx = look.index[fresh]
+            force[fresh], moment[fresh], in_platform[fresh] = (forces[idx], moments[idx],
+                                                               platform[idx])
+        expired = look.state == WRENCH_EXPIRED
+        wrench_stamps = np.zeros(n, dtype=np.int64)
+        if expired.any():
+            wrench_stamps[expired] = look.wrench_stamps[look.index[expired]]
+        self._wrenches.forget_before(int(times.min()))
+        return WrenchBatch(force, moment, in_platform, expired, wrench_stamps, look.age_ns)
+
+    @staticmethod
+    def wrench_batch(lookups: Sequence[WrenchLookup]) -> WrenchBatch:
+        """Return the ``WrenchBatch`` of N ``wrench_for`` lookups (one per sample)."""
+        n = len(lookups)
+        force, moment = np.zeros((n, 3)), np.zeros((n, 3))
+        in_platform = np.ones(n, dtype=bool)
+        expired = np.zeros(n, dtype=bool)
+        wrench_stamps, ages = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
+        for i, look in enumerate(lookups):
+            if look.state is WrenchState.FRESH:
+                frame, force[i], moment[i] = look.wrench
+                in_platform[i] = frame is WrenchFrame.PLATFORM
+            elif look.state is WrenchState.EXPIRED:
+                expired[i], wrench_stamps[i], ages[i] = True, look.stamp_ns, look.age_ns
+        return WrenchBatch(force, moment, in_platform, expired, wrench_stamps, ages)
+
+    def process_samples(self, samples: Sequence[Sample],
+                        wrenches: WrenchBatch) -> BatchOutcome:
+        """Compute N complete three-topic samples (from ``pair``) with one batch call.
+
+        The same rules, rejection codes and texts as ``process``, which does one sample;
+        rejections and computed samples are counted as there.
+        """
+        n = len(samples)
+        rows = np.empty((n, 19), dtype=np.float64)
+        pre: List[Rejection] = []
+        for i, sample in enumerate(samples):
+            rejection = self._part_rejection(sample)
+            if rejection is not None:
+                pre.append(replace(rejection, index=i))
+                rows[i] = STAND_IN_ROW
+                continue
+            pose, twist, accel = sample.pose[1], sample.twist[1], sample.accel[1]
+            rows[i] = (pose.position + pose.orientation + twist.linear + twist.angular
+                       + accel.linear + accel.angular)
+        times = np.fromiter((s.stamp_ns for s in samples), dtype=np.int64, count=n)
+        batch = BatchInput(times, rows[:, 0:3], rows[:, 3:7], rows[:, 7:10], rows[:, 10:13],
+                           rows[:, 13:16], rows[:, 16:19], tuple(pre))
+        out = self.process_batch(batch, wrenches)
+        for r in out.rejections:
+            self._count_rejection(r)
+        self._counters.computed += int(out.good.sum())
+        return out
+
+    def process_batch(self, batch: BatchInput, wrenches: WrenchBatch,
+                      joint: Optional[int] = None) -> BatchOutcome:
+        """Project, compute (one ``inverse_dynamics_batch`` call) and apply the rules.
+
+        The batch form of ``_compute``: the Euler singularity, the core's status codes and
+        the yaw rule on arrays, with the texts of the one-sample path. ``joint`` is None for
+        three-topic samples (texts name desired_pose/desired_twist), or the platform
+        joint's index for the points of a desired_trajectory message. Yaw warnings and
+        expired wrenches are counted here; the caller counts the rejections.
+        """
+        cfg = self._config
+        n = batch.times_ns.shape[0]
+        bad: Dict[int, Rejection] = {r.index: r for r in batch.errors}
+        refused = np.zeros(n, dtype=bool)
+        refused[list(bad)] = True
+        q = batch.orientation.T
         with np.errstate(all='ignore'):
-            task = task_from_platform(tuple(p), tuple(q), tuple(chunk.velocity.T),
-                                      tuple(chunk.omega.T), tuple(chunk.acceleration.T),
-                                      tuple(chunk.omega_dot.T))
+            task = task_from_platform(tuple(batch.position.T), tuple(q),
+                                      tuple(batch.velocity.T), tuple(batch.omega.T),
+                                      tuple(batch.acceleration.T), tuple(batch.omega_dot.T))
         x, xd, xdd = (np.column_stack(a) for a in (task.x, task.xd, task.xdd))
-        force, moment, frames = self._wrenches_at(times, warnings)
-        res = self._batch(x, xd, xdd, force, moment, frames)
+        res = inverse_dynamics_batch(self._model, x, xd, xdd, wrenches.force, wrenches.moment,
+                                     wrenches.in_platform)
         status = np.asarray(res.status)
         euler = _euler_singular(x[:, 4])
         with np.errstate(invalid='ignore'):
             yaw = _yaw_disagrees(cfg, task.gamma_cmd, task.gamma_d_cmd, res.gamma,
                                  res.gamma_d) & (status == 0) & ~euler
-        for i in np.flatnonzero(euler | (status != 0) | yaw).tolist():
-            if i in bad:
-                continue
-            names = _point_fields(i, joint)
+        warnings: List[Notice] = []
+        for i in np.flatnonzero((euler | (status != 0) | yaw) & ~refused).tolist():
+            names = _SAMPLE_FIELDS if joint is None else _point_fields(i, joint)
             if euler[i]:
                 bad[i] = Rejection('euler_singularity', _euler_text(names, q[:, i]), i)
                 continue
@@ -564,56 +740,20 @@ class DynamicsProcessor:
                 self._counters.yaw_warnings += 1
                 warnings.append(self._warn('yaw_disagreement',
                                            text + ': the constrained values are used'))
-        good = np.flatnonzero(status == 0)
-        if good.size:
-            self._note_geometry(_result_row(res, int(good[-1])))
-        return times, res, [bad[i] for i in sorted(bad)]
-
-    def _wrenches_at(self, times: np.ndarray, warnings: List[Notice]
-                     ) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Return per-point force, moment (N, 3) and frame index (N,) by the wrench rule."""
-        n = times.shape[0]
-        look = self._wrenches.lookup_many(times)
-        force, moment = np.zeros((n, 3)), np.zeros((n, 3))
-        frames = np.zeros(n, dtype=np.int8)  # 0 platform, 1 base
-        fresh = look.state == WRENCH_FRESH
-        if fresh.any():
-            table = look.wrenches
-            forces = np.array([w[1] for w in table], dtype=np.float64)
-            moments = np.array([w[2] for w in table], dtype=np.float64)
-            base = np.array([w[0] is WrenchFrame.BASE for w in table])
-            idx = look.index[fresh]
-            force[fresh], moment[fresh], frames[fresh] = forces[idx], moments[idx], base[idx]
-        expired = np.flatnonzero(look.state == WRENCH_EXPIRED)
+        expired = np.flatnonzero(wrenches.expired & ~refused)
         if expired.size:
             self._counters.wrench_expired += int(expired.size)
             i = int(expired[0])
-            warnings.append(self._expired_notice(
-                int(times[i]), int(look.wrench_stamps[look.index[i]]), int(look.age_ns[i])))
-        self._wrenches.forget_before(int(times.min()))
-        return force, moment, frames
-
-    def _batch(self, x: np.ndarray, xd: np.ndarray, xdd: np.ndarray, force: np.ndarray,
-               moment: np.ndarray, frames: np.ndarray) -> DynamicsResult:
-        """One ``inverse_dynamics_batch`` call (two when the wrench frames are mixed)."""
-        model = self._model
-        if not frames.any() or frames.all():
-            frame = WrenchFrame.BASE if frames.all() else WrenchFrame.PLATFORM
-            return inverse_dynamics_batch(model, x, xd, xdd, force, moment, frame)
-        base = frames.astype(bool)
-        zero = np.zeros_like(force)
-        in_base = inverse_dynamics_batch(model, x, xd, xdd, np.where(base[:, None], force, 0),
-                                         np.where(base[:, None], moment, 0), WrenchFrame.BASE)
-        in_platform = inverse_dynamics_batch(model, x, xd, xdd,
-                                             np.where(base[:, None], zero, force),
-                                             np.where(base[:, None], zero, moment),
-                                             WrenchFrame.PLATFORM)
-        merged = {}
-        for f in fields(in_base):
-            a, b = getattr(in_base, f.name), getattr(in_platform, f.name)
-            mask = base.reshape((-1,) + (1,) * (np.ndim(a) - 1))
-            merged[f.name] = np.where(mask, a, b)
-        return DynamicsResult(**merged)
+            warnings.append(self._expired_notice(int(batch.times_ns[i]),
+                                                 int(wrenches.wrench_stamp_ns[i]),
+                                                 int(wrenches.age_ns[i])))
+        good = np.ones(n, dtype=bool)
+        good[list(bad)] = False
+        computed = np.flatnonzero(good)
+        if computed.size:
+            self._note_geometry(_result_row(res, int(computed[-1])))
+        return BatchOutcome(batch.times_ns, x, res, good,
+                            tuple(bad[i] for i in sorted(bad)), tuple(warnings))
 
     def _count_rejection(self, rejection: Rejection) -> Rejection:
         c = self._counters.rejected
@@ -633,15 +773,9 @@ class DynamicsProcessor:
 
     def _process(self, sample: Sample) -> SampleOutcome:
         stamp = sample.stamp_ns
-        cfg = self._config
-        parts = {POSE: sample.pose, TWIST: sample.twist, ACCEL: sample.accel}
-        for kind, (frame_id, item) in parts.items():
-            if isinstance(item, MessageError):
-                return self._reject(stamp, item.code, str(item))
-            if frame_id != cfg.base_frame:
-                return self._reject(stamp, 'unknown_frame_id', (
-                    f'{_TOPICS[kind]}.header.frame_id = {frame_id!r}: expected the base '
-                    f'frame {cfg.base_frame!r}'))
+        refused = self._part_rejection(sample)
+        if refused is not None:
+            return self._reject(stamp, refused.code, refused.message)
         warnings: List[Notice] = []
         wrench = self._wrench_at(stamp, warnings)
         res, rejection = self._compute(sample.pose[1], sample.twist[1], sample.accel[1],
@@ -651,6 +785,19 @@ class DynamicsProcessor:
         self._counters.computed += 1
         return SampleOutcome(stamp, self._builder.build(stamp, res), res, None,
                              tuple(warnings))
+
+    def _part_rejection(self, sample: Sample) -> Optional[Rejection]:
+        """Return why a complete sample's parts cannot be used (bad value, frame), if so."""
+        base = self._config.base_frame
+        for kind, (frame_id, item) in ((POSE, sample.pose), (TWIST, sample.twist),
+                                       (ACCEL, sample.accel)):
+            if isinstance(item, MessageError):
+                return Rejection(item.code, str(item))
+            if frame_id != base:
+                return Rejection('unknown_frame_id', (
+                    f'{_TOPICS[kind]}.header.frame_id = {frame_id!r}: expected the base '
+                    f'frame {base!r}'))
+        return None
 
     def _wrench_at(self, stamp: int, warnings: List[Notice]) -> Tuple[Any, Any, Any]:
         """Return (force, moment, frame) for a sample at ``stamp`` (the wrench rule)."""
@@ -766,7 +913,7 @@ class DynamicsProcessor:
             trajectories_rejected=c.trajectories_rejected,
             trajectories_partial=c.trajectories_partial,
             trajectory_points_withheld=c.trajectory_points_withheld,
-            trajectory_time_p50_us=t50, trajectory_time_p99_us=t99)
+            trajectory_time_p50_us=t50, trajectory_time_p99_us=t99, paired=s.complete)
 
 
 def _percentiles_us(buf: np.ndarray, count: int) -> Tuple[float, float]:

@@ -4,37 +4,13 @@
 
 from __future__ import annotations
 
-from collections import Counter
 from dataclasses import dataclass, field
-from typing import Dict, List, Optional
+from typing import Dict, List, Optional, Tuple
 
 import numpy as np
 
-from pm5dyn_ros.core import DynamicsResult, Status
-
-#: Status flags in the order that names a rejected sample's reason (the first set wins).
-_REASONS = [
-    (Status.INVALID_INPUT, 'non-finite state or wrench'),
-    (Status.CONSTRAINT_UNSOLVABLE, 'UPU constraint unsolvable'),
-    (Status.STROKE_LIMIT, 'leg outside its stroke'),
-    (Status.SINGULAR, 'near-singular pose'),
-    (Status.NON_FINITE_OUTPUT, 'non-finite output'),
-]
-
-
-def status_reasons(status: np.ndarray) -> Counter:
-    """Return ``{reason: count}`` of the non-zero ``Status`` values in ``status``."""
-    counts: Counter = Counter()
-    left = np.asarray(status, dtype=np.int64)
-    left = left[left != 0]
-    for flag, text in _REASONS:
-        hit = (left & int(flag)) != 0
-        if hit.any():
-            counts[text] += int(hit.sum())
-            left = left[~hit]
-    if left.size:
-        counts['unknown status'] += int(left.size)
-    return counts
+from pm5dyn_ros.core import DynamicsResult
+from pm5dyn_ros.pipeline import ProcessorStats, REJECTION_REASONS
 
 
 @dataclass
@@ -64,7 +40,8 @@ class ReplaySummary:
     out_of_order: int = 0
     expired_wrench: int = 0
     yaw_warnings: int = 0
-    rejected: Counter = field(default_factory=Counter)
+    rejected: Dict[str, int] = field(default_factory=dict)  # by the node's rejection code
+    wrench_rejected: Dict[str, int] = field(default_factory=dict)
     computed: int = 0
     first_stamp_ns: Optional[int] = None
     last_stamp_ns: Optional[int] = None
@@ -78,6 +55,17 @@ class ReplaySummary:
     def rejected_total(self) -> int:
         """Number of paired samples that were rejected."""
         return sum(self.rejected.values())
+
+    def take_counts(self, stats: ProcessorStats) -> None:
+        """Copy the pairing, rejection and warning counts of the node's processor."""
+        self.paired = stats.paired
+        self.dropped_incomplete = stats.dropped_incomplete
+        self.duplicates = stats.duplicates
+        self.out_of_order = stats.out_of_order
+        self.expired_wrench = stats.wrench_expired
+        self.yaw_warnings = stats.yaw_warnings
+        self.rejected = dict(stats.rejected)
+        self.wrench_rejected = dict(stats.wrench_rejected)
 
     def add_results(self, stamps_ns: np.ndarray, res: DynamicsResult) -> None:
         """Account for a chunk of valid results (rows of ``res``) at ``stamps_ns``."""
@@ -114,7 +102,10 @@ class ReplaySummary:
             ('messages ignored (out of order)', str(self.out_of_order)),
             ('samples rejected', str(self.rejected_total)),
         ]
-        rows += [(f'  {reason}', str(n)) for reason, n in sorted(self.rejected.items())]
+        rows += _reasons(self.rejected)
+        if self.wrench_rejected:
+            rows.append(('external wrenches rejected', str(sum(self.wrench_rejected.values()))))
+            rows += _reasons(self.wrench_rejected)
         if self.yaw_warnings:
             rows.append(('samples with yaw off the constraint (constrained used)',
                          str(self.yaw_warnings)))
@@ -139,3 +130,9 @@ class ReplaySummary:
         assert extreme.stamp_ns is not None and self.first_stamp_ns is not None
         rel = (extreme.stamp_ns - self.first_stamp_ns) * 1e-9
         return f't = {rel:.6f} s (stamp {extreme.stamp_ns * 1e-9:.9f} s)'
+
+
+def _reasons(counts: Dict[str, int]) -> List[Tuple[str, str]]:
+    """Return one summary row per rejection code: code, its meaning, count."""
+    return [(f'  {code} ({REJECTION_REASONS.get(code, "other")})', str(n))
+            for code, n in sorted(counts.items())]

@@ -127,5 +127,5 @@ def test_bad_samples_are_rejected_and_the_rest_computed(tmp_path: Path) -> None:
     assert summary.paired == n
     assert summary.rejected_total == 3
     assert summary.computed == n - 3
-    assert summary.rejected['leg outside its stroke'] == 1
+    assert summary.rejected['stroke_limit'] == 1
     assert len((tmp_path / 'o.csv').read_text().splitlines()) == n - 3 + 1
