@@ -10,6 +10,26 @@
 # the body frame named in the comment (spec MECHANISM.md section 4).
 dynamics_node:
   ros__parameters:
+    # ---- Node: frames, names, tolerances (docs/node.md). (ro) = read-only at run time.
+    base_frame: base                 # (ro) frame_id of {A}: pose, twist, accel, base wrench
+    platform_frame: platform         # (ro) frame_id of {B}: platform-frame wrench
+    joint_names: [leg_1, leg_2, leg_3, leg_4, leg_5]   # (ro) actuators, legs 1..5
+    quaternion_tolerance: 0.001      # |norm(q) - 1| up to this is normalised, else rejected
+    yaw_tolerance: 0.001             # rad: commanded yaw vs the UPU-constrained gamma
+    yaw_rate_tolerance: 0.001        # rad/s: commanded yaw rate vs the constrained rate
+    strict_yaw: false                # true: reject a disagreeing sample instead of warning
+    wrench_timeout: 0.1              # s: an older wrench than this (by stamp) gives zero
+    sync_tolerance: 0.0              # (ro) s: pose/twist/accel stamp pairing (0 = exact)
+    queue_size: 10                   # (ro) samples waiting for their other parts
+    publish_joint_trajectory: false  # (ro) also publish three-topic samples as a trajectory
+    trajectory_time_from_start: 0.0  # s: time_from_start of that one-point trajectory
+    timing_window: 1000              # (ro) samples in the compute-time p50/p99
+    platform_joint: platform         # joint of desired_trajectory that is the platform
+    trajectory_partial_output: false # true: publish the good points of a partly bad message
+    constraint_joint: leg_1_upu_constraint  # (ro) joint name of the tau_c trajectory
+    qos_depth: 10                    # (ro) messages: reliable keep-last depth of all topics
+    diagnostics_period: 1.0          # (ro) s: period of /diagnostics
+    # ---- Model (the machine): read by the node and by pm5dyn_ros.core.Model.from_yaml.
     model:
       # Gravity in {A} (m/s^2).
       gravity: [0.0, 0.0, -9.81]

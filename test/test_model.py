@@ -33,6 +33,29 @@ def test_config_file_equals_embedded_default() -> None:
     assert Model.from_yaml(CONFIG) == Model.default()
 
 
+def test_config_file_node_parameters_equal_the_node_defaults() -> None:
+    """The node section of config/pm5dyn.yaml equals PipelineConfig's and the node's."""
+    import dataclasses
+    import re
+    from pm5dyn_ros.pipeline import PipelineConfig
+    with open(CONFIG) as f:
+        params = yaml.safe_load(f)['dynamics_node']['ros__parameters']
+    node_params = {k: v for k, v in params.items() if k != 'model'}
+    defaults = dataclasses.asdict(PipelineConfig())
+    with open(os.path.join(os.path.dirname(CONFIG), '..', 'pm5dyn_ros',
+                           'dynamics_node.py')) as f:
+        node_src = f.read()
+    for name in ('qos_depth', 'diagnostics_period'):
+        match = re.search(rf"declare_parameter\('{name}', ([0-9.]+)", node_src)
+        defaults[name] = type(node_params[name])(match.group(1))
+    assert set(node_params) == set(defaults)
+    for name, value in defaults.items():
+        got = node_params[name]
+        assert (list(got) if isinstance(value, tuple) else got) == (
+            list(value) if isinstance(value, tuple) else value), name
+        assert type(got) is (list if isinstance(value, tuple) else type(value)), name
+
+
 def test_default_is_the_spec_machine() -> None:
     """Spot checks of spec sections 2-4."""
     m = Model.default()
