@@ -22,43 +22,60 @@ Vec3 = Tuple[Scalar, Scalar, Scalar]
 Mat3 = Tuple[Vec3, Vec3, Vec3]  # rows
 
 
+# Unpacking (ax, ay, az = a) is cheaper than indexing in CPython; these run ~200 times
+# per sample.
+
+
 def add(a: Vec3, b: Vec3) -> Vec3:
     """Return a + b."""
-    return (a[0] + b[0], a[1] + b[1], a[2] + b[2])
+    ax, ay, az = a
+    bx, by, bz = b
+    return (ax + bx, ay + by, az + bz)
 
 
 def add3(a: Vec3, b: Vec3, c: Vec3) -> Vec3:
     """Return a + b + c."""
-    return (a[0] + b[0] + c[0], a[1] + b[1] + c[1], a[2] + b[2] + c[2])
+    ax, ay, az = a
+    bx, by, bz = b
+    cx, cy, cz = c
+    return (ax + bx + cx, ay + by + cy, az + bz + cz)
 
 
 def sub(a: Vec3, b: Vec3) -> Vec3:
     """Return a - b."""
-    return (a[0] - b[0], a[1] - b[1], a[2] - b[2])
+    ax, ay, az = a
+    bx, by, bz = b
+    return (ax - bx, ay - by, az - bz)
 
 
 def scale(a: Vec3, s: Scalar) -> Vec3:
     """Return s * a."""
-    return (a[0] * s, a[1] * s, a[2] * s)
+    ax, ay, az = a
+    return (ax * s, ay * s, az * s)
 
 
 def axpy(s: Scalar, a: Vec3, b: Vec3) -> Vec3:
     """Return s * a + b."""
-    return (a[0] * s + b[0], a[1] * s + b[1], a[2] * s + b[2])
+    ax, ay, az = a
+    bx, by, bz = b
+    return (ax * s + bx, ay * s + by, az * s + bz)
 
 
 def dot(a: Vec3, b: Vec3) -> Scalar:
     """Return a . b."""
-    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+    ax, ay, az = a
+    bx, by, bz = b
+    return ax * bx + ay * by + az * bz
 
 
 def cross(a: Vec3, b: Vec3) -> Vec3:
     """Return a x b."""
-    return (a[1] * b[2] - a[2] * b[1],
-            a[2] * b[0] - a[0] * b[2],
-            a[0] * b[1] - a[1] * b[0])
+    ax, ay, az = a
+    bx, by, bz = b
+    return (ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx)
 
 
 def norm(a: Vec3) -> Scalar:
     """Return |a| (``** 0.5`` works on floats and arrays alike)."""
-    return (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]) ** 0.5
+    ax, ay, az = a
+    return (ax * ax + ay * ay + az * az) ** 0.5
