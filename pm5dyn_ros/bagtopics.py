@@ -21,8 +21,10 @@ FORCES = 'std_msgs/msg/Float64MultiArray'
 JOINT_STATE = 'sensor_msgs/msg/JointState'
 TORQUE = 'geometry_msgs/msg/Vector3Stamped'
 TORQUE_SCALAR = 'std_msgs/msg/Float64'
+TRAJECTORY = 'trajectory_msgs/msg/MultiDOFJointTrajectory'
+JOINT_TRAJECTORY = 'trajectory_msgs/msg/JointTrajectory'
 
-#: node topic name -> message type, inputs then outputs (the node's relative names).
+#: node topic name -> message type (the node's relative names).
 TOPIC_TYPES: Dict[str, str] = {
     'desired_pose': POSE,
     'desired_twist': TWIST,
@@ -32,6 +34,9 @@ TOPIC_TYPES: Dict[str, str] = {
     'feedforward/joint_state': JOINT_STATE,
     'feedforward/upu_constraint_torque': TORQUE,
     'feedforward/upu_constraint_torque_scalar': TORQUE_SCALAR,
+    'desired_trajectory': TRAJECTORY,
+    'feedforward/joint_trajectory': JOINT_TRAJECTORY,
+    'feedforward/upu_constraint_torque_trajectory': JOINT_TRAJECTORY,
 }
 
 
@@ -77,3 +82,8 @@ class BagTopics:
 INPUTS = ('desired_pose', 'desired_twist', 'desired_accel', 'external_wrench')
 OUTPUTS = ('feedforward/forces', 'feedforward/joint_state',
            'feedforward/upu_constraint_torque', 'feedforward/upu_constraint_torque_scalar')
+#: The trajectory input (pose, twist and accel of N samples in one message) ...
+TRAJECTORY_INPUT = 'desired_trajectory'
+#: ... and the node's outputs for it.
+TRAJECTORY_OUTPUTS = ('feedforward/joint_trajectory',
+                      'feedforward/upu_constraint_torque_trajectory')

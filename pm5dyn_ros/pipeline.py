@@ -199,7 +199,8 @@ class TrajectoryOutcome:
     ``trajectory_partial_output``, or no good point); ``published`` holds the indices of
     the points that are in the outputs, ``rejections`` one ``Rejection`` per bad point
     (with its index) or one for the whole message; ``point_times_ns`` the point times
-    (header stamp + time_from_start); ``result`` the (batch or one-sample) core result.
+    (header stamp + time_from_start); ``result`` the (batch or one-sample) core result and
+    ``x`` the task states it was computed from.
     """
 
     stamp_ns: int
@@ -209,6 +210,7 @@ class TrajectoryOutcome:
     warnings: Tuple[Notice, ...] = ()
     published: Tuple[int, ...] = ()
     point_times_ns: Tuple[int, ...] = ()
+    x: Optional[np.ndarray] = None  # (N, 5) task states of the points (NaN: not projected)
 
 
 @dataclass(frozen=True)
@@ -540,9 +542,9 @@ class DynamicsProcessor:
                 Rejection(exc.code, str(exc))),))
         warnings: List[Notice] = []
         if len(msg.points) == 1:
-            times, res, rejections = self._trajectory_point(msg, joint, stamp, warnings)
+            times, x, res, rejections = self._trajectory_point(msg, joint, stamp, warnings)
         else:
-            times, res, rejections = self._trajectory_chunk(msg, joint, stamp, warnings)
+            times, x, res, rejections = self._trajectory_chunk(msg, joint, stamp, warnings)
         n = times.shape[0]
         for r in rejections:
             self._count_rejection(r)
@@ -551,7 +553,7 @@ class DynamicsProcessor:
             c.trajectories_rejected += 1
             c.trajectory_points_withheld += n - len(rejections)
             return TrajectoryOutcome(stamp, None, res, tuple(rejections), tuple(warnings),
-                                     (), tuple(times.tolist()))
+                                     (), tuple(times.tolist()), x)
         tfs = times - stamp
         if rejections:
             good = np.ones(n, dtype=bool)
@@ -566,28 +568,33 @@ class DynamicsProcessor:
         c.trajectories_computed += 1
         self._record_trajectory_time(time.perf_counter_ns() - start)
         return TrajectoryOutcome(stamp, outputs, res, tuple(rejections), tuple(warnings),
-                                 tuple(rows.tolist()), tuple(times.tolist()))
+                                 tuple(rows.tolist()), tuple(times.tolist()), x)
 
     def _trajectory_point(self, msg: Any, joint: int, stamp: int, warnings: List[Notice]
-                          ) -> Tuple[np.ndarray, Optional[DynamicsResult], List[Rejection]]:
+                          ) -> Tuple[np.ndarray, np.ndarray, Optional[DynamicsResult],
+                                     List[Rejection]]:
         """One-point message: the float path shared with the three-topic samples."""
         point = msg.points[0]
         d = point.time_from_start
         t = stamp + d.sec * NS_PER_S + d.nanosec
         times = np.array([t], dtype=np.int64)
+        x = np.full((1, 5), math.nan)
         try:
             pose, twist, accel = trajectory_point_sample(
                 point, joint, 0, t, msg.header.frame_id, self._config.quaternion_tolerance)
         except MessageError as exc:
-            return times, None, [Rejection(exc.code, str(exc), 0)]
-        res, rejection = self._compute(pose, twist, accel, self._wrench_at(t, warnings),
-                                       _point_fields(0, joint), warnings)
+            return times, x, None, [Rejection(exc.code, str(exc), 0)]
+        task_x, res, rejection = self._compute(pose, twist, accel,
+                                               self._wrench_at(t, warnings),
+                                               _point_fields(0, joint), warnings)
+        if task_x is not None:
+            x[0] = task_x
         if rejection is not None:
-            return times, res, [replace(rejection, index=0)]
-        return times, res, []
+            return times, x, res, [replace(rejection, index=0)]
+        return times, x, res, []
 
     def _trajectory_chunk(self, msg: Any, joint: int, stamp: int, warnings: List[Notice]
-                          ) -> Tuple[np.ndarray, DynamicsResult, List[Rejection]]:
+                          ) -> Tuple[np.ndarray, np.ndarray, DynamicsResult, List[Rejection]]:
         """Many points: arrays, then the shared batch path (``process_batch``)."""
         chunk = trajectory_arrays(msg, joint, self._config.quaternion_tolerance)
         times = chunk.time_from_start_ns + stamp
@@ -596,7 +603,7 @@ class DynamicsProcessor:
                            tuple(Rejection(e.code, str(e), i) for i, e in chunk.errors))
         out = self.process_batch(batch, self.wrenches_at(times), joint)
         warnings.extend(out.warnings)
-        return times, out.result, list(out.rejections)
+        return times, out.x, out.result, list(out.rejections)
 
     # ------------------------------------------------------------------ batch path
 
@@ -778,8 +785,8 @@ class DynamicsProcessor:
             return self._reject(stamp, refused.code, refused.message)
         warnings: List[Notice] = []
         wrench = self._wrench_at(stamp, warnings)
-        res, rejection = self._compute(sample.pose[1], sample.twist[1], sample.accel[1],
-                                       wrench, _SAMPLE_FIELDS, warnings)
+        _, res, rejection = self._compute(sample.pose[1], sample.twist[1], sample.accel[1],
+                                          wrench, _SAMPLE_FIELDS, warnings)
         if rejection is not None:
             return self._reject(stamp, rejection.code, rejection.message, res)
         self._counters.computed += 1
@@ -819,11 +826,13 @@ class DynamicsProcessor:
 
     def _compute(self, pose: PoseSample, twist: MotionSample, accel: MotionSample,
                  wrench: Tuple[Any, Any, Any], names: _Fields, warnings: List[Notice]
-                 ) -> Tuple[Optional[DynamicsResult], Optional[Rejection]]:
+                 ) -> Tuple[Optional[Tuple[float, ...]], Optional[DynamicsResult],
+                            Optional[Rejection]]:
         """Project, compute and apply the rules to one sample (float path).
 
-        Returns (result, None) for a good sample (a yaw warning appended to
-        ``warnings`` in warn mode) or (result or None, rejection).
+        Returns (x, result, None) for a good sample (a yaw warning appended to
+        ``warnings`` in warn mode) or (x or None, result or None, rejection); x is the
+        task state the core saw.
         """
         cfg = self._config
         force, moment, frame = wrench
@@ -834,22 +843,23 @@ class DynamicsProcessor:
         except ZeroDivisionError:
             euler_singular = True
         if euler_singular:
-            return None, Rejection('euler_singularity', _euler_text(names, pose.orientation))
+            return None, None, Rejection('euler_singularity',
+                                         _euler_text(names, pose.orientation))
         res = inverse_dynamics(self._model, task.x, task.xd, task.xdd, force, moment, frame)
         self._note_geometry(res)
         if res.status:
-            return res, Rejection(self._status_code(res.status),
-                                  f'{names.state} x = {_fmt(task.x)}: '
-                                  f'{self._status_text(res)}')
+            return task.x, res, Rejection(self._status_code(res.status),
+                                          f'{names.state} x = {_fmt(task.x)}: '
+                                          f'{self._status_text(res)}')
         if _yaw_disagrees(cfg, task.gamma_cmd, task.gamma_d_cmd, res.gamma, res.gamma_d):
             text = _yaw_text(names, cfg, task.gamma_cmd, task.gamma_d_cmd, res.gamma,
                              res.gamma_d)
             if cfg.strict_yaw:
-                return res, Rejection('yaw_disagreement', text + ' (strict_yaw)')
+                return task.x, res, Rejection('yaw_disagreement', text + ' (strict_yaw)')
             self._counters.yaw_warnings += 1
             warnings.append(self._warn('yaw_disagreement',
                                        text + ': the constrained values are used'))
-        return res, None
+        return task.x, res, None
 
     def _reject(self, stamp: int, code: str, message: str,
                 result: Optional[DynamicsResult] = None) -> SampleOutcome:

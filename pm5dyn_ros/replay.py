@@ -21,11 +21,15 @@ import numpy as np
 
 from pm5dyn_ros import messages
 from pm5dyn_ros.bagio import BagReader, BagWriter, CorruptBagError, prepare_output, Storage
-from pm5dyn_ros.bagtopics import BagTopics, INPUTS, OUTPUTS
+from pm5dyn_ros.bagtopics import (
+    BagTopics, INPUTS, OUTPUTS, TRAJECTORY_INPUT, TRAJECTORY_OUTPUTS,
+)
 from pm5dyn_ros.core import Model
 from pm5dyn_ros.csvout import CsvWriter
 from pm5dyn_ros.pairing import ACCEL, POSE, Sample, TWIST, WrenchLookup
-from pm5dyn_ros.pipeline import BatchOutcome, DynamicsProcessor, PipelineConfig
+from pm5dyn_ros.pipeline import (
+    BatchOutcome, DynamicsProcessor, PipelineConfig, TrajectoryOutcome,
+)
 from pm5dyn_ros.plots import plot_forces, SeriesRecorder
 from pm5dyn_ros.summary import ReplaySummary
 
@@ -85,7 +89,9 @@ class _Sinks:
     """The open outputs of one replay, fed chunk by chunk."""
 
     def __init__(self, options: ReplayOptions, outputs: ReplayOutputs,
-                 bag: Optional[BagWriter], csv: Optional[CsvWriter]) -> None:
+                 bag: Optional[BagWriter], csv: Optional[CsvWriter], motion: bool,
+                 trajectory: bool) -> None:
+        """Open the outputs: the three-topic outputs if ``motion``, trajectory ones if so."""
         self.options = options
         self.bag = bag
         self.csv = csv
@@ -96,7 +102,9 @@ class _Sinks:
             self.builder = messages.OutputBuilder(types, options.config.joint_names,
                                                   options.config.base_frame)
             self.out_topics = [options.topics[n] for n in OUTPUTS]
-            for name, msgtype in options.topics.types(OUTPUTS).items():
+            self.trajectory_topics = [options.topics[n] for n in TRAJECTORY_OUTPUTS]
+            names = (OUTPUTS if motion else ()) + (TRAJECTORY_OUTPUTS if trajectory else ())
+            for name, msgtype in options.topics.types(names).items():
                 bag.add_topic(name, msgtype)
         self.origin_ns: Optional[int] = None
 
@@ -105,11 +113,7 @@ class _Sinks:
         good = outcome.good
         stamps, times, x = outcome.times_ns[good], times[good], outcome.x[good]
         res = _subset(outcome.result, good)
-        summary.add_results(stamps, res)
-        if len(stamps) == 0:
-            return
-        if self.origin_ns is None:
-            self.origin_ns = int(stamps[0])
+        self._record(stamps, x, res, summary)
         if self.bag is not None:
             assert self.builder is not None
             topics = self.out_topics
@@ -123,6 +127,33 @@ class _Sinks:
                 self.bag.write(topics[1], t, out.joint_state)
                 self.bag.write(topics[2], t, out.constraint_torque)
                 self.bag.write(topics[3], t, out.constraint_torque_scalar)
+
+    def write_trajectory(self, outcome: TrajectoryOutcome, time_ns: int,
+                         summary: ReplaySummary) -> None:
+        """Write what the node publishes for one desired_trajectory message (bag time)."""
+        if outcome.outputs is None:
+            return
+        if self.bag is not None:
+            self.bag.write(self.trajectory_topics[0], time_ns, outcome.outputs.joint_trajectory)
+            self.bag.write(self.trajectory_topics[1], time_ns,
+                           outcome.outputs.constraint_torque_trajectory)
+        rows = np.array(outcome.published, dtype=np.int64)
+        assert outcome.result is not None and outcome.x is not None
+        res = outcome.result
+        if np.ndim(res.tau_c) == 0:  # a one-point message: the one-sample result
+            res = type(res)(**{name: np.asarray(getattr(res, name))[None]
+                               for name in res.__dataclass_fields__})
+        self._record(np.array(outcome.point_times_ns, dtype=np.int64)[rows], outcome.x[rows],
+                     _subset(res, rows), summary)
+
+    def _record(self, stamps: np.ndarray, x: np.ndarray, res: Any,
+                summary: ReplaySummary) -> None:
+        """Account for accepted samples in the summary, the CSV and the plot."""
+        summary.add_results(stamps, res)
+        if len(stamps) == 0:
+            return
+        if self.origin_ns is None:
+            self.origin_ns = int(stamps[0])
         if self.csv is not None:
             self.csv.write(stamps, x, res)
         if self.series is not None:
@@ -188,9 +219,14 @@ def replay(in_bag: Path, options: ReplayOptions, outputs: ReplayOutputs,
             prepare_output(path, outputs.force)
     summary = ReplaySummary()
     with BagReader(in_bag) as reader:
-        required = topics.types(INPUTS[:3])
-        reader.require(required)
-        wanted = dict(required)
+        have = reader.topics()
+        motion = topics.types(INPUTS[:3])
+        trajectory = topics[TRAJECTORY_INPUT] in have
+        if trajectory:  # then the three topics are optional
+            motion = {name: msgtype for name, msgtype in motion.items() if name in have}
+            reader.require(topics.types([TRAJECTORY_INPUT]))
+        reader.require(motion)
+        wanted = dict(motion, **(topics.types([TRAJECTORY_INPUT]) if trajectory else {}))
         wrench_topic = topics['external_wrench']
         if wrench_topic in reader.topics():
             reader.require(topics.types(['external_wrench']))
@@ -203,7 +239,7 @@ def replay(in_bag: Path, options: ReplayOptions, outputs: ReplayOutputs,
             bag = (stack.enter_context(BagWriter(outputs.bag, storage, force=outputs.force))
                    if outputs.bag else None)
             csv = stack.enter_context(CsvWriter(outputs.csv)) if outputs.csv else None
-            sinks = _Sinks(options, outputs, bag, csv)
+            sinks = _Sinks(options, outputs, bag, csv, len(motion) == 3, trajectory)
             try:
                 _run(reader, wanted, options, summary, sinks, seen, total, progress)
             except CorruptBagError as exc:
@@ -228,6 +264,7 @@ def _run(reader: BagReader, wanted: Dict[str, str], options: ReplayOptions,
     kinds = {topics['desired_pose']: POSE, topics['desired_twist']: TWIST,
              topics['desired_accel']: ACCEL}
     wrench_topic = topics['external_wrench']
+    trajectory_topic = topics[TRAJECTORY_INPUT]
     processor = DynamicsProcessor(options.model, options.config,
                                   messages.MessageTypes.from_rosbags(reader.typestore))
     pending = _Pending()
@@ -241,6 +278,10 @@ def _run(reader: BagReader, wanted: Dict[str, str], options: ReplayOptions,
             if item.topic == wrench_topic:
                 if processor.add_wrench(item.msg) is None:
                     seen.add(item.msg)
+                continue
+            if item.topic == trajectory_topic:
+                sinks.write_trajectory(processor.add_trajectory(item.msg), item.time_ns,
+                                       summary)
                 continue
             sample = processor.pair(kinds[item.topic], item.msg)
             if sample is None:

@@ -42,6 +42,9 @@ class ReplaySummary:
     yaw_warnings: int = 0
     rejected: Dict[str, int] = field(default_factory=dict)  # by the node's rejection code
     wrench_rejected: Dict[str, int] = field(default_factory=dict)
+    trajectories_computed: int = 0   # desired_trajectory messages published
+    trajectories_rejected: int = 0   # ... not published (a bad point, or a bad message)
+    trajectory_points_withheld: int = 0
     computed: int = 0
     first_stamp_ns: Optional[int] = None
     last_stamp_ns: Optional[int] = None
@@ -66,6 +69,9 @@ class ReplaySummary:
         self.yaw_warnings = stats.yaw_warnings
         self.rejected = dict(stats.rejected)
         self.wrench_rejected = dict(stats.wrench_rejected)
+        self.trajectories_computed = stats.trajectories_computed
+        self.trajectories_rejected = stats.trajectories_rejected
+        self.trajectory_points_withheld = stats.trajectory_points_withheld
 
     def add_results(self, stamps_ns: np.ndarray, res: DynamicsResult) -> None:
         """Account for a chunk of valid results (rows of ``res``) at ``stamps_ns``."""
@@ -95,7 +101,7 @@ class ReplaySummary:
         rows = [('messages read', '')]
         rows += [(f'  {topic}', str(n)) for topic, n in sorted(self.messages.items())]
         rows += [
-            ('samples paired', str(self.paired)),
+            ('samples paired (three topics)', str(self.paired)),
             ('samples computed', str(self.computed)),
             ('samples dropped (incomplete)', str(self.dropped_incomplete)),
             ('messages ignored (duplicate)', str(self.duplicates)),
@@ -103,6 +109,10 @@ class ReplaySummary:
             ('samples rejected', str(self.rejected_total)),
         ]
         rows += _reasons(self.rejected)
+        if self.trajectories_computed or self.trajectories_rejected:
+            rows += [('trajectory messages published', str(self.trajectories_computed)),
+                     ('trajectory messages rejected', str(self.trajectories_rejected)),
+                     ('  good points withheld with them', str(self.trajectory_points_withheld))]
         if self.wrench_rejected:
             rows.append(('external wrenches rejected', str(sum(self.wrench_rejected.values()))))
             rows += _reasons(self.wrench_rejected)

@@ -2,11 +2,16 @@
 # Licensed under the Apache License, Version 2.0
 """The paper's circular trajectory and load case as a bag of the node's input topics.
 
-Each sample time t gets a WrenchStamped (the load case, in the platform frame), then the
-PoseStamped, TwistStamped and AccelStamped of the commanded platform motion, all stamped
-``start + t`` and written at that bag time. The platform motion is the core's: gamma and
-its rates from the UPU constraint, the twist and acceleration from the task rates
-(``platform_motion``), so the node's projection recovers the task state exactly.
+Mode ``topics``: each sample time t gets a WrenchStamped (the load case, in the platform
+frame), then the PoseStamped, TwistStamped and AccelStamped of the commanded platform
+motion, all stamped ``start + t`` and written at that bag time. Mode ``trajectory``: every
+``chunk`` samples are one WrenchStamped and one MultiDOFJointTrajectory on
+``desired_trajectory`` (``messages.task_trajectory_message``), both stamped with the
+chunk's first sample and written at that bag time, point j with time_from_start = its
+sample's stamp minus that (as the live ``trajectory_publisher`` sends them). The platform
+motion is the core's: gamma and its rates from the UPU constraint, the twist and
+acceleration from the task rates (``platform_motion``), so the node's projection recovers
+the task state exactly.
 """
 
 from __future__ import annotations
@@ -19,7 +24,7 @@ import numpy as np
 
 from pm5dyn_ros import messages
 from pm5dyn_ros.bagio import BagWriter, Storage
-from pm5dyn_ros.bagtopics import BagTopics, INPUTS
+from pm5dyn_ros.bagtopics import BagTopics, INPUTS, TRAJECTORY_INPUT
 from pm5dyn_ros.core import Model, Pm5dynError
 from pm5dyn_ros.core.kinematics import platform_motion
 from pm5dyn_ros.pipeline import PipelineConfig
@@ -29,6 +34,8 @@ from pm5dyn_ros.paper import circle_trajectory, DURATION, LOAD_CASES, sample_tim
 DEFAULT_START = 1.0
 #: Samples converted per step (bounds memory for long trajectories).
 CHUNK = 4096
+#: ``TrajectoryOptions.mode`` values: the three motion topics, or desired_trajectory.
+MODES = ('topics', 'trajectory')
 
 
 @dataclass(frozen=True)
@@ -42,6 +49,9 @@ class TrajectoryOptions:
     storage: Storage = Storage.MCAP
     base_frame: str = PipelineConfig.base_frame
     platform_frame: str = PipelineConfig.platform_frame
+    mode: str = 'topics'
+    chunk: int = 1  # samples per desired_trajectory message (mode trajectory)
+    platform_joint: str = PipelineConfig.platform_joint
 
 
 class TrajectoryError(Pm5dynError, ValueError):
@@ -65,33 +75,69 @@ def write_trajectory_bag(path: Path, options: TrajectoryOptions,
         raise TrajectoryError(str(exc))
     if not np.isfinite(options.start) or options.start < 0.0:
         raise TrajectoryError(f'start must be a finite time >= 0 s, got {options.start}')
+    if options.mode not in MODES:
+        raise TrajectoryError(f'unknown mode {options.mode!r}; choose from ' + ', '.join(MODES))
+    if isinstance(options.chunk, bool) or not isinstance(options.chunk, int) \
+            or options.chunk < 1:
+        raise TrajectoryError(f'chunk must be an integer >= 1 sample, got {options.chunk!r}')
+    if options.mode == 'topics' and options.chunk != 1:
+        raise TrajectoryError(f'chunk ({options.chunk}) needs mode trajectory: the three '
+                              'topics carry one sample per message')
     topics = topics or BagTopics()
     model = model or Model.default()
-    load = LOAD_CASES[options.case]
     start_ns = messages.seconds_to_ns(options.start)
     with BagWriter(path, options.storage, force=force) as bag:
         types = messages.MessageTypes.from_rosbags(bag.typestore)
-        for name, msgtype in topics.types(INPUTS).items():
+        names = INPUTS if options.mode == 'topics' else ('external_wrench', TRAJECTORY_INPUT)
+        for name, msgtype in topics.types(names).items():
             bag.add_topic(name, msgtype)
-        wrench_topic = topics['external_wrench']
-        motion_topics = [topics[n] for n in INPUTS[:3]]
-        for first in range(0, times.size, CHUNK):
-            t = times[first:first + CHUNK]
-            motion = platform_motion(model, *(list(a.T) for a in circle_trajectory(t)))
-            rot = np.asarray(motion.rot, dtype=np.float64)
-            p, v, w, a, wd = (np.asarray(c, dtype=np.float64) for c in (
-                motion.p, motion.vel, motion.omega, motion.acc, motion.omega_d))
-            for i in range(t.size):
-                stamp = start_ns + messages.seconds_to_ns(float(t[i]))
-                quat = messages.quaternion_from_matrix(rot[:, :, i])
-                parts = messages.motion_messages(
-                    types, stamp, options.base_frame, tuple(p[:, i]), quat, tuple(v[:, i]),
-                    tuple(w[:, i]), tuple(a[:, i]), tuple(wd[:, i]))
-                wrench = messages.wrench_message(types, stamp, options.platform_frame,
-                                                 load.force, load.moment)
-                bag.write(wrench_topic, stamp, wrench)  # first: it applies to this sample
-                for name, msg in zip(motion_topics, parts):
-                    bag.write(name, stamp, msg)
+        write = _write_topics if options.mode == 'topics' else _write_trajectory
+        step = CHUNK if options.mode == 'topics' else options.chunk * max(
+            1, CHUNK // options.chunk)
+        for first in range(0, times.size, step):
+            t = times[first:first + step]
+            write(bag, types, model, topics, options, start_ns + np.array(
+                [messages.seconds_to_ns(float(v)) for v in t], dtype=np.int64), t)
             if progress is not None:
-                progress(min(first + CHUNK, times.size), times.size)
+                progress(min(first + step, times.size), times.size)
     return int(times.size)
+
+
+def _write_topics(bag: BagWriter, types: messages.MessageTypes, model: Model,
+                  topics: BagTopics, options: TrajectoryOptions, stamps: np.ndarray,
+                  t: np.ndarray) -> None:
+    """Write samples at times ``t`` (stamps ``stamps``) as wrench, pose, twist, accel."""
+    load = LOAD_CASES[options.case]
+    wrench_topic = topics['external_wrench']
+    motion_topics = [topics[n] for n in INPUTS[:3]]
+    motion = platform_motion(model, *(list(a.T) for a in circle_trajectory(t)))
+    rot = np.asarray(motion.rot, dtype=np.float64)
+    p, v, w, a, wd = (np.asarray(c, dtype=np.float64) for c in (
+        motion.p, motion.vel, motion.omega, motion.acc, motion.omega_d))
+    for i in range(t.size):
+        stamp = int(stamps[i])
+        quat = messages.quaternion_from_matrix(rot[:, :, i])
+        parts = messages.motion_messages(
+            types, stamp, options.base_frame, tuple(p[:, i]), quat, tuple(v[:, i]),
+            tuple(w[:, i]), tuple(a[:, i]), tuple(wd[:, i]))
+        wrench = messages.wrench_message(types, stamp, options.platform_frame,
+                                         load.force, load.moment)
+        bag.write(wrench_topic, stamp, wrench)  # first: it applies to this sample
+        for name, msg in zip(motion_topics, parts):
+            bag.write(name, stamp, msg)
+
+
+def _write_trajectory(bag: BagWriter, types: messages.MessageTypes, model: Model,
+                      topics: BagTopics, options: TrajectoryOptions, stamps: np.ndarray,
+                      t: np.ndarray) -> None:
+    """Write samples at times ``t`` as desired_trajectory messages of ``chunk`` points."""
+    load = LOAD_CASES[options.case]
+    x, xd, xdd = circle_trajectory(t)
+    for first in range(0, t.size, options.chunk):
+        part = slice(first, first + options.chunk)
+        stamp = int(stamps[first])
+        bag.write(topics['external_wrench'], stamp, messages.wrench_message(
+            types, stamp, options.platform_frame, load.force, load.moment))
+        bag.write(topics[TRAJECTORY_INPUT], stamp, messages.task_trajectory_message(
+            types, model, stamp, options.base_frame, options.platform_joint,
+            stamps[part] - stamp, x[part], xd[part], xdd[part]))

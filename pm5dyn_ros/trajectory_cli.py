@@ -14,7 +14,7 @@ from pm5dyn_ros.bagtopics import BagTopics
 from pm5dyn_ros.cli import ExitCode, run
 from pm5dyn_ros.paper import DURATION, LOAD_CASES
 from pm5dyn_ros.progress import Progress
-from pm5dyn_ros.trajectory import DEFAULT_START, TrajectoryOptions, write_trajectory_bag
+from pm5dyn_ros.trajectory import DEFAULT_START, MODES, TrajectoryOptions, write_trajectory_bag
 
 PROG = 'pm5dyn-trajectory'
 
@@ -23,8 +23,8 @@ def parser() -> argparse.ArgumentParser:
     """Return the command-line parser."""
     p = argparse.ArgumentParser(
         prog=PROG, description="Write the paper's circular trajectory (X = 0.15 cos 2t, "
-        'Y = 0.15 sin 2t, Z = 0.98 m) and a load case as the dynamics node\'s four input '
-        'topics to a rosbag2 bag.')
+        'Y = 0.15 sin 2t, Z = 0.98 m) and a load case as the dynamics node\'s input topics '
+        '(pose, twist, accel and wrench, or desired_trajectory and wrench) to a rosbag2 bag.')
     p.add_argument('out_bag', type=Path, metavar='OUT_BAG', help='bag folder to create')
     p.add_argument('--case', choices=sorted(LOAD_CASES), required=True,
                    help='load case: ' + '; '.join(f'{c.name} = {c.description}'
@@ -40,6 +40,12 @@ def parser() -> argparse.ArgumentParser:
                    help='frame_id of pose, twist and accel (%(default)s)')
     p.add_argument('--platform-frame', default=TrajectoryOptions.platform_frame,
                    help='frame_id of the external wrench (%(default)s)')
+    p.add_argument('--mode', choices=MODES, default='topics',
+                   help='topics: desired_pose/twist/accel, one message each per sample; '
+                   'trajectory: desired_trajectory (MultiDOFJointTrajectory) messages of '
+                   '--chunk samples (default %(default)s)')
+    p.add_argument('--chunk', type=int, default=1, metavar='N',
+                   help='samples per desired_trajectory message with --mode trajectory (1)')
     p.add_argument('--topics', action='append', default=[], metavar='NAME:=/TOPIC',
                    help='bag topic for a node topic, e.g. desired_pose:=/robot/pose '
                    '(repeatable, or comma separated)')
@@ -52,7 +58,8 @@ def main(argv: List[str]) -> int:
     args = parser().parse_args(argv)
     options = TrajectoryOptions(case=args.case, rate=args.rate, duration=args.duration,
                                 start=args.start, storage=Storage(args.storage),
-                                base_frame=args.base_frame, platform_frame=args.platform_frame)
+                                base_frame=args.base_frame, platform_frame=args.platform_frame,
+                                mode=args.mode, chunk=args.chunk)
     topics = BagTopics().remapped(args.topics)
     progress = Progress(sys.stderr, PROG)
     try:
@@ -60,7 +67,9 @@ def main(argv: List[str]) -> int:
                                  progress=progress.update)
     finally:
         progress.close()
-    print(f'wrote {n} samples (load case {args.case}, {args.rate:g} Hz, '
+    form = ('three topics' if args.mode == 'topics'
+            else f'desired_trajectory, {args.chunk} per message')
+    print(f'wrote {n} samples (load case {args.case}, {args.rate:g} Hz, {form}, '
           f'{options.storage.value}) to {args.out_bag}')
     return ExitCode.OK
 

@@ -129,3 +129,56 @@ def test_bad_samples_are_rejected_and_the_rest_computed(tmp_path: Path) -> None:
     assert summary.computed == n - 3
     assert summary.rejected['stroke_limit'] == 1
     assert len((tmp_path / 'o.csv').read_text().splitlines()) == n - 3 + 1
+
+
+@pytest.mark.parametrize('storage,chunk', [('mcap', 1), ('sqlite3', 1), ('mcap', 20),
+                                           ('sqlite3', 20)])
+def test_trajectory_mode_round_trip_matches_batch_core(tmp_path: Path, storage: str,
+                                                       chunk: int) -> None:
+    in_bag, out_bag = tmp_path / 'in', tmp_path / 'out'
+    r = run_module('trajectory_cli', in_bag, '--case', 'b', '--rate', RATE, '--storage',
+                   storage, '--mode', 'trajectory', '--chunk', chunk)
+    assert r.returncode == 0, r.stderr
+    with BagReader(in_bag) as reader:
+        assert reader.storage.value == storage
+        assert sorted(reader.topics()) == ['/desired_trajectory', '/external_wrench']
+    r = run_module('replay_cli', in_bag, '-o', out_bag, '--csv', tmp_path / 'o.csv')
+    assert r.returncode == 0, r.stderr
+    t = sample_times(RATE)
+    n = len(t)
+    load = LOAD_CASES['b']
+    ref = inverse_dynamics_batch(Model.default(), *circle_trajectory(t),
+                                 np.tile(load.force, (n, 1)), np.tile(load.moment, (n, 1)),
+                                 WrenchFrame.PLATFORM)
+    out = read_outputs(out_bag)
+    assert sorted(out) == ['/feedforward/joint_trajectory',
+                           '/feedforward/upu_constraint_torque_trajectory']
+    messages = -(-n // chunk)
+    assert all(len(v) == messages for v in out.values())
+    stamps = np.round((START + t) * 1e9).astype(np.int64)
+    forces, torques = out['/feedforward/joint_trajectory'], out[
+        '/feedforward/upu_constraint_torque_trajectory']
+    times, points, torque_points = [], [], []
+    for k, ((bag_time, msg), (_, tmsg)) in enumerate(zip(forces, torques)):
+        first = stamps[k * chunk]
+        assert bag_time == first
+        assert stamp_to_ns(msg.header.stamp) == stamp_to_ns(tmsg.header.stamp) == first
+        assert list(tmsg.joint_names) == ['leg_1_upu_constraint']
+        for p, q in zip(msg.points, tmsg.points):
+            assert stamp_to_ns(p.time_from_start) == stamp_to_ns(q.time_from_start)
+            times.append(first + stamp_to_ns(p.time_from_start))
+            points.append(p)
+            torque_points.append(q)
+    np.testing.assert_array_equal(times, stamps)
+    np.testing.assert_allclose([p.effort for p in points], ref.f, rtol=1e-9, atol=1e-7)
+    np.testing.assert_allclose([p.positions for p in points], ref.l, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose([p.velocities for p in points], ref.ld, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose([p.accelerations for p in points], ref.ldd, rtol=1e-9,
+                               atol=1e-9)
+    np.testing.assert_allclose([q.effort[0] for q in torque_points], ref.tau_c, rtol=1e-9,
+                               atol=1e-8)
+    assert all(len(q.positions) == 0 and len(q.effort) == 1 for q in torque_points)
+    rows = (tmp_path / 'o.csv').read_text().splitlines()[1:]
+    assert len(rows) == n
+    np.testing.assert_allclose([float(r.split(',')[-3]) for r in rows], ref.f[:, 4],
+                               rtol=1e-9, atol=1e-7)

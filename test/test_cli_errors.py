@@ -128,6 +128,14 @@ def test_trajectory_errors(tmp_path: Path) -> None:
           ExitCode.USAGE, 'rate must be > 0')
     check(run_module('trajectory_cli', tmp_path / 'b', '--case', 'a', '--start', '-1'),
           ExitCode.USAGE, 'start must be')
+    check(run_module('trajectory_cli', tmp_path / 'b', '--case', 'a', '--mode', 'poses'),
+          ExitCode.USAGE, 'invalid choice')
+    check(run_module('trajectory_cli', tmp_path / 'b', '--case', 'a', '--mode', 'trajectory',
+                     '--chunk', '0'), ExitCode.USAGE, 'chunk must be an integer >= 1')
+    check(run_module('trajectory_cli', tmp_path / 'b', '--case', 'a', '--chunk', 'x'),
+          ExitCode.USAGE, "invalid int value: 'x'")
+    check(run_module('trajectory_cli', tmp_path / 'b', '--case', 'a', '--chunk', '10'),
+          ExitCode.USAGE, 'needs mode trajectory')
     assert not (tmp_path / 'b').exists()
     assert run_module('trajectory_cli', tmp_path / 'b', '--case', 'a',
                       '--rate', 10).returncode == 0
