@@ -298,7 +298,11 @@ class BagWriter:
     def write(self, topic: str, time_ns: int, msg: Any) -> None:
         """Serialise ``msg`` and write it on ``topic`` at bag time ``time_ns``."""
         conn = self._connections[topic]
-        self._writer.write(conn, int(time_ns), self.typestore.serialize_cdr(msg, conn.msgtype))
+        self.write_raw(topic, time_ns, self.typestore.serialize_cdr(msg, conn.msgtype))
+
+    def write_raw(self, topic: str, time_ns: int, data: bytes) -> None:
+        """Write an already serialised (CDR) message on ``topic`` at bag time ``time_ns``."""
+        self._writer.write(self._connections[topic], int(time_ns), data)
         self.count += 1
 
 

@@ -15,7 +15,7 @@ from __future__ import annotations
 from contextlib import ExitStack
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Dict, List, NamedTuple, Optional
+from typing import Any, Callable, Dict, List, Optional
 
 import numpy as np
 
@@ -24,6 +24,7 @@ from pm5dyn_ros.bagio import BagReader, BagWriter, CorruptBagError, prepare_outp
 from pm5dyn_ros.bagtopics import (
     BagTopics, INPUTS, OUTPUTS, TRAJECTORY_INPUT, TRAJECTORY_OUTPUTS,
 )
+from pm5dyn_ros.cdrbatch import output_values, OutputEncoder
 from pm5dyn_ros.core import Model
 from pm5dyn_ros.csvout import CsvWriter
 from pm5dyn_ros.pairing import ACCEL, POSE, Sample, TWIST, WrenchLookup
@@ -59,17 +60,6 @@ class ReplayOutputs:
     force: bool = False
 
 
-class _Row(NamedTuple):
-    """One sample of a batch result, in the shape ``OutputBuilder.build`` reads."""
-
-    f: np.ndarray
-    l: np.ndarray  # noqa: E741 (the spec's name for leg lengths)
-    ld: np.ndarray
-    ldd: np.ndarray
-    tau_c: float
-    tau_c_vec: np.ndarray
-
-
 @dataclass
 class _Pending:
     """Paired samples waiting for the next batch: the sample, its wrench, its bag time."""
@@ -96,11 +86,11 @@ class _Sinks:
         self.bag = bag
         self.csv = csv
         self.series = SeriesRecorder() if outputs.plot is not None else None
-        self.builder = None
+        self.encoder = None
         if bag is not None:
             types = messages.MessageTypes.from_rosbags(bag.typestore)
-            self.builder = messages.OutputBuilder(types, options.config.joint_names,
-                                                  options.config.base_frame)
+            self.encoder = OutputEncoder(bag.typestore, messages.OutputBuilder(
+                types, options.config.joint_names, options.config.base_frame))
             self.out_topics = [options.topics[n] for n in OUTPUTS]
             self.trajectory_topics = [options.topics[n] for n in TRAJECTORY_OUTPUTS]
             names = (OUTPUTS if motion else ()) + (TRAJECTORY_OUTPUTS if trajectory else ())
@@ -114,19 +104,13 @@ class _Sinks:
         stamps, times, x = outcome.times_ns[good], times[good], outcome.x[good]
         res = _subset(outcome.result, good)
         self._record(stamps, x, res, summary)
-        if self.bag is not None:
-            assert self.builder is not None
-            topics = self.out_topics
-            tau = np.asarray(res.tau_c)
-            for i in range(len(stamps)):
-                out = self.builder.build(int(stamps[i]), _Row(
-                    res.f[i], res.l[i], res.ld[i], res.ldd[i], float(tau[i]),
-                    res.tau_c_vec[i]))
-                t = int(times[i])
-                self.bag.write(topics[0], t, out.forces)
-                self.bag.write(topics[1], t, out.joint_state)
-                self.bag.write(topics[2], t, out.constraint_torque)
-                self.bag.write(topics[3], t, out.constraint_torque_scalar)
+        if self.bag is not None and len(stamps):
+            assert self.encoder is not None
+            encoded = self.encoder.encode(stamps, output_values(res))
+            write = self.bag.write_raw
+            for t, *raw in zip(times.tolist(), *encoded):
+                for topic, data in zip(self.out_topics, raw):
+                    write(topic, t, data)
 
     def write_trajectory(self, outcome: TrajectoryOutcome, time_ns: int,
                          summary: ReplaySummary) -> None:
