@@ -1,5 +1,16 @@
 # Copyright 2026 pm5dyn_ros contributors
-# Licensed under the Apache License, Version 2.0
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
 """Code style: ament_flake8 under ROS 2; the same check with plain flake8 elsewhere."""
 
 import os
@@ -22,7 +33,7 @@ def test_flake8() -> None:
         proc = subprocess.run(
             [sys.executable, '-m', 'flake8', '--max-line-length', '99',
              '--extend-ignore', 'W503', 'pm5dyn_ros', 'test', 'launch', 'benchmarks',
-             'setup.py'], cwd=ROOT, capture_output=True, text=True)
+             'tools', '.ci', 'setup.py'], cwd=ROOT, capture_output=True, text=True)
         assert proc.returncode == 0, 'flake8 found:\n' + proc.stdout + proc.stderr
         return
     rc, errors = main_with_errors(argv=[])

@@ -1,5 +1,16 @@
 # Copyright 2026 pm5dyn_ros contributors
-# Licensed under the Apache License, Version 2.0
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
 """Docstrings: ament_pep257 under ROS 2; pydocstyle with ament's defaults elsewhere."""
 
 import os
@@ -23,8 +34,8 @@ def test_pep257() -> None:
         pytest.importorskip('pydocstyle')
         proc = subprocess.run(
             [sys.executable, '-m', 'pydocstyle', '--convention', 'pep257', '--add-ignore',
-             AMENT_IGNORES, 'pm5dyn_ros',
-             'test', 'launch', 'benchmarks'], cwd=ROOT, capture_output=True, text=True)
+             AMENT_IGNORES, 'pm5dyn_ros', 'test', 'launch', 'benchmarks', 'tools', '.ci'],
+            cwd=ROOT, capture_output=True, text=True)
         assert proc.returncode == 0, 'pydocstyle found:\n' + proc.stdout + proc.stderr
         return
     rc = main(argv=['.', 'test'])
