@@ -307,12 +307,51 @@ TRAJECTORY_TOPIC = 'desired_trajectory'
 
 
 @dataclass(frozen=True)
-class TrajectoryInput:
-    """A converted MultiDOFJointTrajectory of N points, as arrays (SI units).
+class MotionRows:
+    """N commanded platform motions as one (N, 19) array, in ``STAND_IN_ROW``'s layout.
 
-    ``time_from_start_ns`` (N,) int64; ``position`` (N, 3) O_B in the message frame;
-    ``orientation`` (N, 4) unit quaternions (x, y, z, w); ``velocity``, ``omega``,
-    ``acceleration``, ``omega_dot`` (N, 3). ``errors`` holds (index, MessageError) of the
+    Columns: position (O_B in the base frame, m), orientation (unit quaternion x, y, z, w),
+    velocity, omega, acceleration, omega_dot (SI); the views below name them.
+    """
+
+    rows: np.ndarray
+
+    @property
+    def position(self) -> np.ndarray:
+        """Return O_B positions (N, 3)."""
+        return self.rows[:, 0:3]
+
+    @property
+    def orientation(self) -> np.ndarray:
+        """Return unit quaternions (x, y, z, w) (N, 4)."""
+        return self.rows[:, 3:7]
+
+    @property
+    def velocity(self) -> np.ndarray:
+        """Return pdot (N, 3)."""
+        return self.rows[:, 7:10]
+
+    @property
+    def omega(self) -> np.ndarray:
+        """Return angular velocities (N, 3)."""
+        return self.rows[:, 10:13]
+
+    @property
+    def acceleration(self) -> np.ndarray:
+        """Return pddot (N, 3)."""
+        return self.rows[:, 13:16]
+
+    @property
+    def omega_dot(self) -> np.ndarray:
+        """Return angular accelerations (N, 3)."""
+        return self.rows[:, 16:19]
+
+
+@dataclass(frozen=True)
+class TrajectoryInput(MotionRows):
+    """A converted MultiDOFJointTrajectory of N points, as ``MotionRows`` (SI units).
+
+    ``time_from_start_ns`` (N,) int64. ``errors`` holds (index, MessageError) of the
     points that failed validation; their rows hold a harmless stand-in (home-like zeros,
     identity orientation) and must not be used.
     """
@@ -321,12 +360,6 @@ class TrajectoryInput:
     frame_id: str
     joint_index: int
     time_from_start_ns: np.ndarray
-    position: np.ndarray
-    orientation: np.ndarray
-    velocity: np.ndarray
-    omega: np.ndarray
-    acceleration: np.ndarray
-    omega_dot: np.ndarray
     errors: Tuple[Tuple[int, MessageError], ...]
 
     def __len__(self) -> int:
@@ -444,9 +477,7 @@ def trajectory_arrays(msg: Any, joint: int, quaternion_tolerance: float,
                     'time_not_increasing')))
         errors.sort(key=lambda e: e[0])
     data[:, 3:7] /= norm[:, None]
-    return TrajectoryInput(stamp, msg.header.frame_id, joint, tfs_ns, data[:, 0:3],
-                           data[:, 3:7], data[:, 7:10], data[:, 10:13], data[:, 13:16],
-                           data[:, 16:19], tuple(errors))
+    return TrajectoryInput(data, stamp, msg.header.frame_id, joint, tfs_ns, tuple(errors))
 
 
 def quaternion_from_matrix(rot: Sequence[Sequence[float]]) -> Quat:

@@ -40,8 +40,8 @@ from pm5dyn_ros.core import (
 from pm5dyn_ros.core.dynamics import DynamicsResult
 from pm5dyn_ros.core.kinematics import task_from_platform
 from pm5dyn_ros.messages import (
-    accel_from_msg, MessageError, MessageTypes, MotionSample, NS_PER_S, OutputBuilder,
-    Outputs, pose_from_msg, PoseSample, seconds_to_ns, STAND_IN_ROW, stamp_to_ns,
+    accel_from_msg, MessageError, MessageTypes, MotionRows, MotionSample, NS_PER_S,
+    OutputBuilder, Outputs, pose_from_msg, PoseSample, seconds_to_ns, STAND_IN_ROW, stamp_to_ns,
     trajectory_arrays, trajectory_joint_index, trajectory_point_sample, TRAJECTORY_TOPIC,
     TrajectoryOutputs, twist_from_msg, wrench_from_msg,
 )
@@ -225,22 +225,15 @@ class TrajectoryOutcome:
 
 
 @dataclass(frozen=True)
-class BatchInput:
-    """N validated samples as arrays, the input of ``DynamicsProcessor.process_batch``.
+class BatchInput(MotionRows):
+    """N validated samples, the input of ``DynamicsProcessor.process_batch``.
 
-    ``times_ns`` (N,) sample times (stamps); ``position`` (N, 3) O_B in the base frame;
-    ``orientation`` (N, 4) unit quaternions (x, y, z, w); ``velocity``, ``omega``,
-    ``acceleration``, ``omega_dot`` (N, 3). ``errors`` are the samples refused before
-    computing (each ``Rejection`` with its index); their rows hold a harmless stand-in.
+    ``rows`` as in ``MotionRows`` (pose, twist and accel in the base frame); ``times_ns``
+    (N,) sample times (stamps). ``errors`` are the samples refused before computing (each
+    ``Rejection`` with its index); their rows hold a harmless stand-in.
     """
 
     times_ns: np.ndarray
-    position: np.ndarray
-    orientation: np.ndarray
-    velocity: np.ndarray
-    omega: np.ndarray
-    acceleration: np.ndarray
-    omega_dot: np.ndarray
     errors: Tuple[Rejection, ...] = ()
 
 
@@ -609,8 +602,7 @@ class DynamicsProcessor:
         """Many points: arrays, then the shared batch path (``process_batch``)."""
         chunk = trajectory_arrays(msg, joint, self._config.quaternion_tolerance)
         times = chunk.time_from_start_ns + stamp
-        batch = BatchInput(times, chunk.position, chunk.orientation, chunk.velocity,
-                           chunk.omega, chunk.acceleration, chunk.omega_dot,
+        batch = BatchInput(chunk.rows, times,
                            tuple(Rejection(e.code, str(e), i) for i, e in chunk.errors))
         out = self.process_batch(batch, self.wrenches_at(times), joint)
         warnings.extend(out.warnings)
@@ -703,8 +695,7 @@ class DynamicsProcessor:
             rows[i] = (pose.position + pose.orientation + twist.linear + twist.angular
                        + accel.linear + accel.angular)
         times = np.fromiter((s.stamp_ns for s in samples), dtype=np.int64, count=n)
-        batch = BatchInput(times, rows[:, 0:3], rows[:, 3:7], rows[:, 7:10], rows[:, 10:13],
-                           rows[:, 13:16], rows[:, 16:19], tuple(pre))
+        batch = BatchInput(rows, times, tuple(pre))
         out = self.process_batch(batch, wrenches)
         for r in out.rejections:
             self._count_rejection(r)
