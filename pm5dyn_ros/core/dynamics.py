@@ -40,7 +40,7 @@ from pm5dyn_ros.core.errors import (
 )
 from pm5dyn_ros.core.model import Body, Model
 from pm5dyn_ros.core.vec3 import (
-    add, add3, axpy, cross, dot, norm, Scalar, scale, sub, Vec3,
+    add, add3, cross, dot, norm, Scalar, scale, sub, Vec3,
 )
 
 
@@ -317,60 +317,92 @@ def _upu_leg_wrench(model: Model, motion: kin.PlatformMotion,
     + theta1dot theta2dot (u1 . s) s . (u1 x u2)) / c^2. The bodies' generalized
     forces tau_1, tau_2, tau_3, tau_l (paper eq. 47) map back through these rates.
     """
-    g, u1, s, length = model.gravity, model.upu_base_axis, leg.n, leg.length
-    inv_l = 1.0 / length
+    length, inv_l = leg.length, 1.0 / leg.length
+    ux, uy, uz = model.upu_base_axis
+    sx, sy, sz = leg.n
+    vx, vy, vz = leg.v_p
+    ax, ay, az = leg.a_p
     # u1 x s = -c u2 with c = |u1 x s| = sqrt(1 - (u1 . s)^2), since u2 = normalize(s x u1);
     # and u1 x u2 = (s - (u1 . s) u1) / c, so s . (u1 x u2) = c.
-    u1xs = cross(u1, s)
-    c = norm(u1xs)
+    px, py, pz = uy * sz - uz * sy, uz * sx - ux * sz, ux * sy - uy * sx  # u1 x s
+    c = (px * px + py * py + pz * pz) ** 0.5
     inv_c = 1.0 / c
-    u2 = scale(u1xs, -inv_c)
-    cs = dot(u1, s)
-    u1xu2 = scale(axpy(-cs, u1, s), inv_c)
-    u2xs = cross(u2, s)
+    u2x, u2y, u2z = -px * inv_c, -py * inv_c, -pz * inv_c
+    cs = ux * sx + uy * sy + uz * sz
+    wx_, wy_, wz_ = (sx - cs * ux) * inv_c, (sy - cs * uy) * inv_c, (sz - cs * uz) * inv_c
+    tx, ty, tz = u2y * sz - u2z * sy, u2z * sx - u2x * sz, u2x * sy - u2y * sx  # u2 x s
     # Joint rates and the angular velocity / acceleration of the leg (bodies 2, 3).
-    th1_d = -dot(leg.v_p, u2) * inv_l * inv_c
-    th2_d = dot(leg.v_p, u2xs) * inv_l
-    omega2 = axpy(th1_d, u1, scale(u2, th2_d))
-    s_d = cross(omega2, s)
-    centripetal = cross(omega2, s_d)
-    # alpha2 x s = (a_P1 - lddot s - 2 ldot omega2 x s) / l - omega2 x (omega2 x s)
-    q = sub(scale(sub(axpy(-leg.length_dd, s, leg.a_p), scale(s_d, 2.0 * leg.length_d)),
-                  inv_l), centripetal)
+    th1_d = -(vx * u2x + vy * u2y + vz * u2z) * inv_l * inv_c
+    th2_d = (vx * tx + vy * ty + vz * tz) * inv_l
+    o2x, o2y, o2z = th1_d * ux + th2_d * u2x, th1_d * uy + th2_d * u2y, th1_d * uz + th2_d * u2z
+    sdx, sdy, sdz = o2y * sz - o2z * sy, o2z * sx - o2x * sz, o2x * sy - o2y * sx  # sdot
+    cx, cy, cz = o2y * sdz - o2z * sdy, o2z * sdx - o2x * sdz, o2x * sdy - o2y * sdx
+    # q = alpha2 x s = (a_P1 - lddot s - 2 ldot omega2 x s) / l - omega2 x (omega2 x s)
+    ldd, two_ld = leg.length_dd, 2.0 * leg.length_d
+    qx = (ax - ldd * sx - two_ld * sdx) * inv_l - cx
+    qy = (ay - ldd * sy - two_ld * sdy) * inv_l - cy
+    qz = (az - ldd * sz - two_ld * sdz) * inv_l - cz
     # alpha2 = theta1ddot u1 + theta2ddot u2 + theta1dot theta2dot u1 x u2; its part
     # normal to s is s x q. Projected on u2 (normal to s and u1) and on u1:
-    th2_dd = dot(q, u2xs)
-    th1_dd = (th1_d * th2_d * cs - dot(q, u2)) * inv_c
-    alpha2 = add3(scale(u1, th1_dd), scale(u2, th2_dd), scale(u1xu2, th1_d * th2_d))
-    s_dd = add(cross(alpha2, s), centripetal)
+    th2_dd = qx * tx + qy * ty + qz * tz
+    th12 = th1_d * th2_d
+    th1_dd = (th12 * cs - (qx * u2x + qy * u2y + qz * u2z)) * inv_c
+    a2x = th1_dd * ux + th2_dd * u2x + th12 * wx_
+    a2y = th1_dd * uy + th2_dd * u2y + th12 * wy_
+    a2z = th1_dd * uz + th2_dd * u2z + th12 * wz_
+    sddx = a2y * sz - a2z * sy + cx  # sddot = alpha2 x s + omega2 x (omega2 x s)
+    sddy = a2z * sx - a2x * sz + cy
+    sddz = a2x * sy - a2y * sx + cz
     # Platform U joint: omega_B = omega2 + theta3dot u2 + theta4dot w.
     w = motion.w
-    rel = sub(motion.omega, omega2)
-    th3_d, th4_d = dot(u2, rel), dot(w, rel)
-    omega4 = sub(motion.omega, scale(w, th4_d))
-    th3_dd = dot(u2, sub(sub(motion.omega_d, alpha2), scale(cross(motion.omega, w), th4_d)))
-    alpha4 = add3(alpha2, scale(u2, th3_dd), scale(cross(omega2, u2), th3_d))
+    wx, wy, wz = w
+    obx, oby, obz = motion.omega
+    rx, ry, rz = obx - o2x, oby - o2y, obz - o2z
+    th3_d, th4_d = rx * u2x + ry * u2y + rz * u2z, rx * wx + ry * wy + rz * wz
+    omega4 = (obx - th4_d * wx, oby - th4_d * wy, obz - th4_d * wz)
+    bdx, bdy, bdz = motion.omega_d
+    owx, owy, owz = oby * wz - obz * wy, obz * wx - obx * wz, obx * wy - oby * wx  # w_B x w
+    th3_dd = ((bdx - a2x - th4_d * owx) * u2x + (bdy - a2y - th4_d * owy) * u2y
+              + (bdz - a2z - th4_d * owz) * u2z)
+    # alpha4 = alpha2 + theta3ddot u2 + theta3dot omega2 x u2
+    alpha4 = (a2x + th3_dd * u2x + th3_d * (o2y * u2z - o2z * u2y),
+              a2y + th3_dd * u2y + th3_d * (o2z * u2x - o2x * u2z),
+              a2z + th3_dd * u2z + th3_d * (o2x * u2y - o2y * u2x))
     # Body wrenches (gravity + inertia) about their CoMs. Bodies 2 and 3 share frame and
     # motion, so their moments use the summed inertia. Body 1 turns about u1 only (its
     # body x axis), so its share of tau_1 is -(I alpha_1 + omega_1 x I omega_1) . u1
     # = -Ixx theta1ddot.
+    u2 = (u2x, u2y, u2z)
+    s = (sx, sy, sz)
     b2, b3, b4 = model.upu_cylinder, model.upu_piston, model.upu_platform_cross
-    m23 = _inertial_moment((u2xs, u2, s), model.upu_rod_inertia, omega2, alpha2)
-    m4 = _inertial_moment((w, u2, cross(w, u2)), b4.inertia, omega4, alpha4)
-    f2 = _body_force(b2, g, scale(s_dd, b2.com_offset))
-    f3 = _body_force(b3, g, axpy(-b3.com_offset, s_dd, leg.a_p))
-    f4 = _body_force(b4, g, leg.a_p)
-    # Moment about A_1 of bodies 2-4 (all CoMs on the leg axis) and generalized forces.
-    lever = add3(scale(f2, b2.com_offset), scale(f3, length - b3.com_offset),
-                 scale(f4, length))
-    h = add3(cross(s, lever), m23, m4)
-    tau1 = dot(h, u1) - model.upu_base_cross.inertia[0] * th1_dd
-    tau2 = dot(h, u2)
-    tau3 = dot(m4, u2)
-    tau_l = dot(s, add(f3, f4))
-    force = add3(scale(u2, -tau1 * inv_l * inv_c), scale(u2xs, (tau2 - tau3) * inv_l),
-                 scale(s, tau_l))
-    return force, scale(u2, tau3), u2
+    m23 = _inertial_moment(((tx, ty, tz), u2, s), model.upu_rod_inertia, (o2x, o2y, o2z),
+                           (a2x, a2y, a2z))
+    m4x, m4y, m4z = _inertial_moment((w, u2, cross(w, u2)), b4.inertia, omega4, alpha4)
+    # Forces m (g - a_c): cylinder CoM at l_U s (a = l_U sddot), piston at (l - l_S) s
+    # (a = a_P1 - l_S sddot), platform cross at P_1 (a = a_P1); all on the leg axis, so the
+    # moment about A_1 is s x lever with lever = l_U F2 + (l - l_S) F3 + l F4.
+    gx, gy, gz = model.gravity
+    lu, ls = b2.com_offset, b3.com_offset
+    m2, m3, m4 = b2.mass, b3.mass, b4.mass
+    f2x, f2y, f2z = m2 * (gx - lu * sddx), m2 * (gy - lu * sddy), m2 * (gz - lu * sddz)
+    f3x, f3y, f3z = (m3 * (gx - ax + ls * sddx), m3 * (gy - ay + ls * sddy),
+                     m3 * (gz - az + ls * sddz))
+    f4x, f4y, f4z = m4 * (gx - ax), m4 * (gy - ay), m4 * (gz - az)
+    arm = length - ls
+    lx = lu * f2x + arm * f3x + length * f4x
+    ly = lu * f2y + arm * f3y + length * f4y
+    lz = lu * f2z + arm * f3z + length * f4z
+    hx = sy * lz - sz * ly + m23[0] + m4x
+    hy = sz * lx - sx * lz + m23[1] + m4y
+    hz = sx * ly - sy * lx + m23[2] + m4z
+    tau1 = hx * ux + hy * uy + hz * uz - model.upu_base_cross.inertia[0] * th1_dd
+    tau2 = hx * u2x + hy * u2y + hz * u2z
+    tau3 = m4x * u2x + m4y * u2y + m4z * u2z
+    tau_l = sx * (f3x + f4x) + sy * (f3y + f4y) + sz * (f3z + f4z)
+    k1, k2 = -tau1 * inv_l * inv_c, (tau2 - tau3) * inv_l
+    force = (k1 * u2x + k2 * tx + tau_l * sx, k1 * u2y + k2 * ty + tau_l * sy,
+             k1 * u2z + k2 * tz + tau_l * sz)
+    return force, (tau3 * u2x, tau3 * u2y, tau3 * u2z), u2
 
 
 @dataclass(slots=True)
@@ -422,13 +454,13 @@ def _solve(model: Model, x: Sequence[Scalar], xd: Sequence[Scalar], xdd: Sequenc
         tfx, tfy, tfz = tfx + fx, tfy + fy, tfz + fz
         tmx, tmy, tmz = (tmx + ry * fz - rz * fy, tmy + rz * fx - rx * fz,
                          tmz + rx * fy - ry * fx)
-    total_f, total_m = (tfx, tfy, tfz), (tmx, tmy, tmz)
-    # Generalized forces Q = T^T W and the virtual-work solve J_x^T f = -Q (eqs. 49-50).
-    e1, e2, e3 = motion.axes
-    gain = motion.gamma_rate_gain
-    m3 = dot(total_m, e3)
-    q = [total_f[0] + gain[0] * m3, total_f[1] + gain[1] * m3, total_f[2] + gain[2] * m3,
-         dot(total_m, e1) + gain[3] * m3, dot(total_m, e2) + gain[4] * m3]
+    # Generalized forces Q = T^T W and the virtual-work solve J_x^T f = -Q (eqs. 49-50);
+    # T's rotational columns are e1 = x_A, e2 = (0, ca, sa) and G_j e3.
+    _, (_, e2y, e2z), (e3x, e3y, e3z) = motion.axes
+    g0, g1, g2, g3, g4 = motion.gamma_rate_gain
+    m3 = tmx * e3x + tmy * e3y + tmz * e3z
+    q = [tfx + g0 * m3, tfy + g1 * m3, tfz + g2 * m3, tmx + g3 * m3,
+         tmy * e2y + tmz * e2z + g4 * m3]
     f_rigid, cond = _solve_transposed(kin.actuation_jacobian(motion, legs), q)
     # Platform equilibrium about P_1 gives M_1 (spec 6): UPS leg k acts on the platform
     # with its equivalent force plus f_k n_k at P_k; the platform's own wrench is (wf, wm).

@@ -278,15 +278,16 @@ def actuation_jacobian(motion: PlatformMotion, legs: List[Leg]) -> List[List[Sca
     Row k of the twist Jacobian is (n_k, r_k x n_k) (eq. 13); the twist per unit task
     rate j is (E_j, e-axis_j) + G_j (0, e3), so J_x[k][j] = n_k . dp_j + m_k . domega_j.
     """
-    e1, e2, e3 = motion.axes
-    gain = motion.gamma_rate_gain
+    _, (_, e2y, e2z), (e3x, e3y, e3z) = motion.axes  # e1 = x_A, e2 = (0, ca, sa)
+    g0, g1, g2, g3, g4 = motion.gamma_rate_gain
     rows = []
     for leg in legs:
-        m = cross(leg.r, leg.n)
-        m3 = dot(m, e3)
-        rows.append([leg.n[0] + gain[0] * m3, leg.n[1] + gain[1] * m3,
-                     leg.n[2] + gain[2] * m3, dot(m, e1) + gain[3] * m3,
-                     dot(m, e2) + gain[4] * m3])
+        rx, ry, rz = leg.r
+        nx, ny, nz = leg.n
+        mx, my, mz = ry * nz - rz * ny, rz * nx - rx * nz, rx * ny - ry * nx  # r x n
+        m3 = mx * e3x + my * e3y + mz * e3z
+        rows.append([nx + g0 * m3, ny + g1 * m3, nz + g2 * m3, mx + g3 * m3,
+                     my * e2y + mz * e2z + g4 * m3])
     return rows
 
 
