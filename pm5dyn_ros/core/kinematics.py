@@ -164,35 +164,53 @@ def platform_motion(model: 'Model', x: Sequence[Scalar], xd: Sequence[Scalar],
     gamma, ok = solve_gamma(model, p, sa, ca, sb, cb)
     sg, cg = sin_cos(gamma)
     rot = euler_rotation(sa, ca, sb, cb, sg, cg)
-    e1, e2, e3 = euler_axes(sa, ca, sb, cb)
-    u1 = model.upu_base_axis
+    axes = euler_axes(sa, ca, sb, cb)
+    e3x, e3y, e3z = axes[2]
+    ux, uy, uz = model.upu_base_axis
     w = rotate(rot, model.upu_platform_axis)
     r1 = rotate(rot, model.platform_joints[0])
-    kvec = cross(u1, sub(add(p, r1), model.base_joints[0]))  # u1 x d_1
-    g_p = cross(w, u1)
-    g_w = add(cross(w, kvec), cross(r1, g_p))
-    inv_dc = -1.0 / (g_w[0] * e3[0] + g_w[1] * e3[1] + g_w[2] * e3[2])  # -1 / (g_w . e3)
-    gain = (g_p[0] * inv_dc, g_p[1] * inv_dc, g_p[2] * inv_dc, g_w[0] * inv_dc,
-            (g_w[1] * e2[1] + g_w[2] * e2[2]) * inv_dc)  # e1 = x_A, e2 = (0, ca, sa)
-    vel = (xd[0], xd[1], xd[2])
+    wx, wy, wz = w
+    rx, ry, rz = r1
+    ax_, ay_, az_ = model.base_joints[0]
+    dx, dy, dz = p[0] + rx - ax_, p[1] + ry - ay_, p[2] + rz - az_
+    kx, ky, kz = uy * dz - uz * dy, uz * dx - ux * dz, ux * dy - uy * dx  # u1 x d_1
+    gpx, gpy, gpz = wy * uz - wz * uy, wz * ux - wx * uz, wx * uy - wy * ux  # g_p = w x u1
+    # g_w = w x k + r_1 x g_p
+    gwx = wy * kz - wz * ky + ry * gpz - rz * gpy
+    gwy = wz * kx - wx * kz + rz * gpx - rx * gpz
+    gwz = wx * ky - wy * kx + rx * gpy - ry * gpx
+    inv_dc = -1.0 / (gwx * e3x + gwy * e3y + gwz * e3z)  # -1 / (g_w . e3)
+    gain = (gpx * inv_dc, gpy * inv_dc, gpz * inv_dc, gwx * inv_dc,
+            (gwy * ca + gwz * sa) * inv_dc)  # e1 = x_A, e2 = (0, ca, sa)
+    vx, vy, vz = vel = (xd[0], xd[1], xd[2])
     ad, bd = xd[3], xd[4]
-    gamma_d = (gain[0] * xd[0] + gain[1] * xd[1] + gain[2] * xd[2] + gain[3] * ad
-               + gain[4] * bd)
-    omega_12 = (ad, bd * e2[1], bd * e2[2])  # alphadot e1 + betadot e2
-    omega = axpy(gamma_d, e3, omega_12)
+    gamma_d = gain[0] * vx + gain[1] * vy + gain[2] * vz + gain[3] * ad + gain[4] * bd
+    # omega_12 = alphadot e1 + betadot e2; omega = omega_12 + gammadot e3
+    o1x, o1y, o1z = ad, bd * ca, bd * sa
+    ox, oy, oz = o1x + gamma_d * e3x, o1y + gamma_d * e3y, o1z + gamma_d * e3z
     # omegadot = alphaddot e1 + betaddot e2 + gammaddot e3 + alphadot betadot e1 x e2
     #            + gammadot (alphadot e1 + betadot e2) x e3, with e1 x e2 = (0, -sa, ca)
-    bias = axpy(gamma_d, cross(omega_12, e3), (0.0 * ad, -ad * bd * sa, ad * bd * ca))
-    omega_d0 = (xdd[3] + bias[0], xdd[4] * e2[1] + bias[1], xdd[4] * e2[2] + bias[2])
+    adb = ad * bd
+    od0 = (xdd[3] + gamma_d * (o1y * e3z - o1z * e3y),
+           xdd[4] * ca - adb * sa + gamma_d * (o1z * e3x - o1x * e3z),
+           xdd[4] * sa + adb * ca + gamma_d * (o1x * e3y - o1y * e3x))
     acc = (xdd[0], xdd[1], xdd[2])
-    w_d = cross(omega, w)
-    d1_d = add(vel, cross(omega, r1))
-    h = (dot(cross(omega, w_d), kvec) + 2.0 * dot(w_d, cross(u1, d1_d))
-         + dot(w, cross(u1, cross(omega, cross(omega, r1)))))
-    gamma_dd = (dot(g_p, acc) + dot(g_w, omega_d0) + h) * inv_dc
-    omega_d = axpy(gamma_dd, e3, omega_d0)
+    # h = (omega x (omega x w)) . k + 2 (omega x w) . (u1 x d1dot)
+    #     + w . (u1 x (omega x (omega x r1)))
+    wdx, wdy, wdz = oy * wz - oz * wy, oz * wx - ox * wz, ox * wy - oy * wx  # omega x w
+    cx, cy, cz = oy * rz - oz * ry, oz * rx - ox * rz, ox * ry - oy * rx  # omega x r_1
+    ddx, ddy, ddz = vx + cx, vy + cy, vz + cz  # d1dot
+    ccx, ccy, ccz = oy * cz - oz * cy, oz * cx - ox * cz, ox * cy - oy * cx
+    h = ((oy * wdz - oz * wdy) * kx + (oz * wdx - ox * wdz) * ky + (ox * wdy - oy * wdx) * kz
+         + 2.0 * (wdx * (uy * ddz - uz * ddy) + wdy * (uz * ddx - ux * ddz)
+                  + wdz * (ux * ddy - uy * ddx))
+         + gpx * ccx + gpy * ccy + gpz * ccz)  # w . (u1 x y) = (w x u1) . y
+    gamma_dd = (gpx * acc[0] + gpy * acc[1] + gpz * acc[2] + gwx * od0[0] + gwy * od0[1]
+                + gwz * od0[2] + h) * inv_dc
+    omega = (ox, oy, oz)
+    omega_d = (od0[0] + gamma_dd * e3x, od0[1] + gamma_dd * e3y, od0[2] + gamma_dd * e3z)
     return PlatformMotion(p, rot, gamma, gamma_d, gamma_dd, vel, omega, acc, omega_d,
-                          (e1, e2, e3), gain, ok, w, r1)
+                          axes, gain, ok, w, r1)
 
 
 def rotate(rot: Mat3, v: Sequence[float]) -> Vec3:
