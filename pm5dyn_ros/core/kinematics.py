@@ -27,7 +27,7 @@ from typing import TYPE_CHECKING, List, Sequence, Tuple
 import numpy as np
 
 from pm5dyn_ros.core.vec3 import (
-    add, axpy, cross, dot, Mat3, Scalar, scale, sub, Vec3,
+    add, cross, dot, Mat3, Scalar, sub, Vec3,
 )
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -363,15 +363,19 @@ def task_from_platform(p: Vec3, quat: Tuple[Scalar, Scalar, Scalar, Scalar], vel
     gamma = _atan2(-r01, r00)
     sa, ca = sin_cos(alpha)
     sb, cb = sin_cos(beta)
-
-    def euler_rates(w: Vec3) -> Tuple[Scalar, Scalar, Scalar]:
-        rate_g = (-sa * w[1] + ca * w[2]) / cb
-        return w[0] - rate_g * sb, ca * w[1] + sa * w[2], rate_g
-
-    ad, bd, gd = euler_rates(omega)
-    e1, e2, e3 = euler_axes(sa, ca, sb, cb)
-    bias = axpy(ad * bd, cross(e1, e2), scale(cross(add(scale(e1, ad), scale(e2, bd)), e3),
-                                              gd))
-    add_, bdd, _ = euler_rates(sub(omega_d, bias))
+    wx, wy, wz = omega
+    gd = (ca * wz - sa * wy) / cb
+    ad, bd = wx - gd * sb, ca * wy + sa * wz
+    # omegadot - (alphadot betadot e1 x e2 + gammadot (alphadot e1 + betadot e2) x e3),
+    # with e1 x e2 = (0, -sa, ca), e2 = (0, ca, sa), e3 = (sb, -sa cb, ca cb).
+    o1y, o1z = bd * ca, bd * sa
+    e3x, e3y, e3z = sb, -sa * cb, ca * cb
+    adb = ad * bd
+    dx, dy, dz = omega_d
+    ux = dx - gd * (o1y * e3z - o1z * e3y)
+    uy = dy + adb * sa - gd * (o1z * e3x - ad * e3z)
+    uz = dz - adb * ca - gd * (ad * e3y - o1y * e3x)
+    gdd_cb = ca * uz - sa * uy
+    add_, bdd = ux - gdd_cb / cb * sb, ca * uy + sa * uz
     return TaskState((p[0], p[1], p[2], alpha, beta), (vel[0], vel[1], vel[2], ad, bd),
                      (acc[0], acc[1], acc[2], add_, bdd), gamma, gd)
