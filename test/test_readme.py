@@ -44,3 +44,30 @@ def test_main_job_command_names_an_existing_entry_point() -> None:
     module = re.search(r'python3 -m (pm5dyn_ros\.\w+)', main_cmd).group(1)
     assert os.path.exists(os.path.join(ROOT, *module.split('.')) + '.py')
     assert module.split('.')[-1] in _read('setup.py')
+
+
+def test_every_parameter_and_option_is_in_the_readme_tables() -> None:
+    """Each model and node parameter and each CLI option has a row in the README."""
+    import argparse
+    import dataclasses
+    from pm5dyn_ros import paper_cli, replay_cli, trajectory_cli
+    from pm5dyn_ros.core import PARAMETERS
+    from pm5dyn_ros.pipeline import PipelineConfig
+    readme = _read('README.md')
+    rows = [line for line in readme.splitlines() if line.startswith('| `')]
+    cells = ' '.join(line.split('|')[1] for line in rows)
+    node = [f.name for f in dataclasses.fields(PipelineConfig)] + ['qos_depth',
+                                                                   'diagnostics_period']
+    missing = [n for n in node if f'`{n}`' not in cells]
+    for name in PARAMETERS:  # grouped rows: `model.x.mass` / `.inertia` / `.com_offset`
+        group, leaf = name.rsplit('.', 1)
+        if f'`{name}`' not in cells and not re.search(
+                rf'`{re.escape(group)}\.\w+`[^|]*`?\.?{leaf}`?', cells):
+            missing.append(name)
+    for mod in (paper_cli, trajectory_cli, replay_cli):
+        for action in mod.parser()._actions:
+            if not isinstance(action, argparse._HelpAction):
+                for opt in action.option_strings:
+                    if opt not in cells:
+                        missing.append(f'{mod.__name__} {opt}')
+    assert not missing, f'not in the README tables: {missing}'
