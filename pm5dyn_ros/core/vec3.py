@@ -65,13 +65,6 @@ def scale(a: Vec3, s: Scalar) -> Vec3:
     return (ax * s, ay * s, az * s)
 
 
-def axpy(s: Scalar, a: Vec3, b: Vec3) -> Vec3:
-    """Return s * a + b."""
-    ax, ay, az = a
-    bx, by, bz = b
-    return (ax * s + bx, ay * s + by, az * s + bz)
-
-
 def dot(a: Vec3, b: Vec3) -> Scalar:
     """Return a . b."""
     ax, ay, az = a
