@@ -71,3 +71,12 @@ def test_every_parameter_and_option_is_in_the_readme_tables() -> None:
                     if opt not in cells:
                         missing.append(f'{mod.__name__} {opt}')
     assert not missing, f'not in the README tables: {missing}'
+
+
+def test_library_example_runs() -> None:
+    """The README's Python example runs and gives the spec's t = 0 forces."""
+    code = re.findall(r'```python\n(.*?)\n```', _read('README.md'), flags=re.S)[0]
+    scope: dict = {}
+    exec(compile(code, 'README.md', 'exec'), scope)  # noqa: S102 - our own README
+    assert abs(scope['res'].f[0] - 2391.7244) < 1e-4
+    assert scope['batch'].f.shape == (10_000, 5) and scope['batch'].valid.all()
