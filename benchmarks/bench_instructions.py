@@ -1,0 +1,103 @@
+# Copyright 2026 pm5dyn_ros contributors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+"""Instructions per sample of the hot paths, counted by valgrind (repeatable timing).
+
+Wall-clock figures on a shared machine move by tens of percent between runs; instruction
+counts from ``valgrind --tool=callgrind`` repeat exactly (with OPENBLAS_NUM_THREADS=1 and
+PYTHONHASHSEED=0, both set here), so use this to judge a change to the hot path:
+
+    python3 benchmarks/bench_instructions.py [--samples 300]
+
+Each path runs twice in a child process, with 0 and with N samples after the same setup;
+the difference divided by N is the cost of one sample.
+"""
+
+import argparse
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+
+#: Child program: setup, then ``n`` calls of one path. argv: path name, n.
+CHILD = r'''
+import sys
+import numpy as np
+from pm5dyn_ros import paper
+from pm5dyn_ros.core import inverse_dynamics, Model
+from pm5dyn_ros.messages import MessageTypes, task_messages, wrench_message
+from pm5dyn_ros.pipeline import DynamicsProcessor, PipelineConfig
+path, n = sys.argv[1], int(sys.argv[2])
+model = Model.default()
+x, xd, xdd = paper.circle_trajectory(np.arange(305) / 1000.0)
+load = paper.LOAD_CASES['b']
+if path == 'core':
+    rows = [(model, x[i].tolist(), xd[i].tolist(), xdd[i].tolist(), load.force,
+             load.moment) for i in range(305)]
+    for i in range(n):
+        inverse_dynamics(*rows[i])
+else:
+    types = MessageTypes.from_rosbags()
+    msgs = [(wrench_message(types, i * 10**6, 'platform', load.force, load.moment),)
+            + task_messages(types, model, i * 10**6, 'base', x[i], xd[i], xdd[i])
+            for i in range(305)]
+    proc = DynamicsProcessor(model, PipelineConfig(), types)
+    for w, p, t, a in msgs[:n]:
+        proc.add_wrench(w)
+        proc.add_pose(p)
+        proc.add_twist(t)
+        proc.add_accel(a)
+'''
+
+
+def count(path: str, n: int, script: str) -> int:
+    """Return the instructions valgrind counts for the child running ``n`` samples."""
+    env = dict(os.environ, OPENBLAS_NUM_THREADS='1', PYTHONHASHSEED='0')
+    root = os.path.join(os.path.dirname(os.path.abspath(__file__)), '..')
+    env['PYTHONPATH'] = root + os.pathsep + env.get('PYTHONPATH', '')
+    with tempfile.TemporaryDirectory() as tmp:
+        proc = subprocess.run(
+            ['valgrind', '--tool=callgrind', f'--callgrind-out-file={tmp}/cg.out',
+             os.path.realpath(sys.executable), script, path, str(n)],
+            env=env, capture_output=True, text=True, check=True)
+    match = re.search(r'Collected : (\d+)', proc.stderr)
+    if not match:
+        raise RuntimeError('valgrind printed no instruction count:\n' + proc.stderr)
+    return int(match.group(1))
+
+
+def main() -> int:
+    """Count and print instructions per sample for the core and the node's path."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--samples', type=int, default=300, help='samples per run (<= 300)')
+    args = parser.parse_args()
+    if shutil.which('valgrind') is None:
+        print('valgrind is not installed (apt-get install valgrind)', file=sys.stderr)
+        return 1
+    n = min(args.samples, 300)
+    with tempfile.NamedTemporaryFile('w', suffix='.py', delete=False) as f:
+        f.write(CHILD)
+    try:
+        for path, label in (('core', 'core inverse_dynamics, one sample'),
+                            ('pipeline', 'node path, messages in -> messages out')):
+            per_sample = (count(path, n, f.name) - count(path, 0, f.name)) / n
+            print(f'{label:42s} {per_sample / 1e3:8.1f} k instructions')
+    finally:
+        os.unlink(f.name)
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
