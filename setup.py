@@ -11,19 +11,34 @@
 # WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
 # See the License for the specific language governing permissions and
 # limitations under the License.
-"""ament_python build of pm5dyn_ros; also installs with plain ``pip install .``."""
+"""ament_python build of pm5dyn_ros; also installs with plain ``pip install .``.
+
+The dynamics kernel ``pm5dyn_ros/core/_kernel.c`` is an optional C extension: where no C
+compiler or Python headers exist, the build goes on and the package runs the Python
+implementation (``pm5dyn_ros.core.kernel.backend()`` tells which one runs).
+"""
 
 from glob import glob
 import os
 
-from setuptools import find_packages, setup
+from setuptools import Extension, find_packages, setup
 
 package_name = 'pm5dyn_ros'
+# colcon builds outside the source tree: give the extension an absolute source path.
+here = os.path.dirname(os.path.abspath(__file__))
+kernel = Extension(
+    'pm5dyn_ros.core._kernel',
+    sources=[os.path.join(here, 'pm5dyn_ros', 'core', '_kernel.c')],
+    extra_compile_args=['-O2', '-std=c99', '-fno-fast-math'],
+    libraries=['m'],
+    optional=True,
+)
 
 setup(
     name=package_name,
     version='0.1.0',
     packages=find_packages(exclude=['test', 'test.*']),
+    ext_modules=[kernel],
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
@@ -31,7 +46,7 @@ setup(
         (os.path.join('share', package_name, 'launch'), glob('launch/*.launch.py')),
     ],
     install_requires=['setuptools', 'numpy', 'PyYAML', 'rosbags>=0.10', 'matplotlib'],
-    zip_safe=True,
+    zip_safe=False,
     maintainer='pm5dyn_ros maintainers',
     maintainer_email='maintainers@pm5dyn-ros.invalid',
     description='Feedforward inverse dynamics of the 4-UPS-UPU 5-DOF parallel machine tool',

@@ -26,6 +26,7 @@ arrays) run the same code, ``_solve``.
 
 from __future__ import annotations
 
+import array
 import dataclasses
 from dataclasses import dataclass
 import enum
@@ -34,7 +35,7 @@ from typing import List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
-from pm5dyn_ros.core import kinematics as kin
+from pm5dyn_ros.core import kernel, kinematics as kin
 from pm5dyn_ros.core.errors import (
     ConstraintError, InvalidInputError, SingularityError, StrokeLimitError,
 )
@@ -150,18 +151,28 @@ def inverse_dynamics(model: Model, x: Sequence[float], xd: Sequence[float],
     # A finite sum proves every value finite (the cheap test); else check one by one.
     if not math.isfinite(sum(values)) and not all(map(math.isfinite, values)):
         return _invalid_result(Status.INVALID_INPUT)
+    row = np.empty(kernel.OUTPUT_WIDTH)
+    if kernel.COMPILED is not None:
+        values.append(1.0 if frame is WrenchFrame.PLATFORM else 0.0)
+        kernel.COMPILED.solve(model.kernel_parameters, array.array('d', values), row)
+        return _package_single(model, row)
     try:
         out = _solve(model, values[0:5], values[5:10], values[10:15],
                      values[15:18], values[18:21], frame)
-        return _package_single(model, out)
     except (ZeroDivisionError, ValueError, OverflowError):
         # A degenerate pose (e.g. gimbal lock): IEEE arithmetic in the batch path flags
         # it exactly as a batch would.
-        row = np.array(values)[None, :]
-        batch = inverse_dynamics_batch(model, row[:, 0:5], row[:, 5:10], row[:, 10:15],
-                                       row[:, 15:18], row[:, 18:21], frame)
+        rows = np.array(values)[None, :]
+        batch = inverse_dynamics_batch(model, rows[:, 0:5], rows[:, 5:10], rows[:, 10:15],
+                                       rows[:, 15:18], rows[:, 18:21], frame)
         return DynamicsResult(**{k: v[0] for k, v in _fields_of(batch).items()
                                  if k != 'status'}, status=Status(int(batch.status[0])))
+    items = _row_items(out)
+    checked = items[:kernel.CHECKED_COLUMNS] + [out.gamma_dd]
+    # A finite sum proves every output finite (the cheap test); else check one by one.
+    items.append(math.isfinite(sum(checked)) or all(map(math.isfinite, checked)))
+    row[:] = items
+    return _package_single(model, row)
 
 
 def inverse_dynamics_batch(model: Model, x: np.ndarray, xd: np.ndarray, xdd: np.ndarray,
@@ -197,17 +208,14 @@ def inverse_dynamics_batch(model: Model, x: np.ndarray, xd: np.ndarray, xdd: np.
         if frame.shape != (n,) or frame.dtype != bool:
             raise ValueError(f'frame must be a WrenchFrame or a bool array of shape ({n},), '
                              f'got {frame.dtype} {frame.shape}')
-    parts = []
+    rows = np.empty((n, kernel.OUTPUT_WIDTH))
     with np.errstate(all='ignore'):
-        for start in range(0, max(n, 1), BATCH_CHUNK):
-            cols = [list(np.ascontiguousarray(a[start:start + BATCH_CHUNK].T))
-                    for a in (x, xd, xdd, force, moment)]
-            chunk_frame = (frame if isinstance(frame, WrenchFrame)
-                           else frame[start:start + BATCH_CHUNK])
-            parts.append(_package_batch(model, _solve(model, *cols, chunk_frame)))
-    res = parts[0] if len(parts) == 1 else DynamicsResult(**{
-        f.name: np.concatenate([getattr(p, f.name) for p in parts])
-        for f in dataclasses.fields(DynamicsResult)})
+        for start in range(0, n, BATCH_CHUNK):
+            part = slice(start, start + BATCH_CHUNK)
+            chunk_frame = frame if isinstance(frame, WrenchFrame) else frame[part]
+            rows[part] = _solve_rows(model, x[part], xd[part], xdd[part], force[part],
+                                     moment[part], chunk_frame)
+    res = _package_rows(model, rows)
     if bad_input.any():
         res = _mask_invalid(res, np.where(bad_input, int(Status.INVALID_INPUT), res.status))
     return res
@@ -541,58 +549,75 @@ def _inv_each(mats: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
     return out, singular
 
 
-def _status(model: Model, out: _Outputs, finite_out: Scalar) -> Scalar:
+def _solve_rows(model: Model, x: np.ndarray, xd: np.ndarray, xdd: np.ndarray,
+                force: np.ndarray, moment: np.ndarray,
+                frame: Union[WrenchFrame, np.ndarray]) -> np.ndarray:
+    """Return the (N, OUTPUT_WIDTH) result rows of N finite samples (``kernel``)."""
+    n = x.shape[0]
+    if kernel.COMPILED is not None:
+        inputs = np.empty((n, kernel.INPUT_WIDTH))
+        inputs[:, 0:5], inputs[:, 5:10], inputs[:, 10:15] = x, xd, xdd
+        inputs[:, 15:18], inputs[:, 18:21] = force, moment
+        inputs[:, 21] = (frame is WrenchFrame.PLATFORM if isinstance(frame, WrenchFrame)
+                         else frame)
+        return kernel.solve(model.kernel_parameters, inputs)
+    cols = [list(np.ascontiguousarray(a.T)) for a in (x, xd, xdd, force, moment)]
+    items = np.broadcast_arrays(*_row_items(_solve(model, *cols, frame)), np.empty(n))
+    rows = np.stack(items, axis=-1)
+    rows[:, -1] = (np.isfinite(rows[:, :kernel.CHECKED_COLUMNS]).all(axis=1)
+                   & np.isfinite(rows[:, kernel.COLUMN['gamma_dd']]))
+    return rows
+
+
+def _row_items(out: _Outputs) -> List[Scalar]:
+    """Return the outputs in ``kernel.OUTPUT_LAYOUT`` order, all but ``finite``."""
+    return [*out.f, *out.f_rigid, *out.tau_c_vec, *out.upu_moment, *out.l, *out.ld,
+            *out.ldd, *out.stroke_margin, out.tau_c, out.gamma, out.gamma_d, out.gamma_dd,
+            out.cond, out.solvable]
+
+
+def _status(model: Model, solvable: Scalar, worst_margin: Scalar, cond: Scalar,
+            finite: Scalar) -> Scalar:
     """Return the Status flags of every sample as ints (float path) or an int array.
 
     Where the UPU chain is not solvable every other output is meaningless, so that flag
     stands alone.
     """
-    if kin.is_batch(out.cond):
-        worst = np.minimum.reduce(out.stroke_margin)
-        code = (np.where(worst < 0.0, int(Status.STROKE_LIMIT), 0)
-                | np.where(out.cond > model.max_condition_number, int(Status.SINGULAR), 0)
-                | np.where(finite_out, 0, int(Status.NON_FINITE_OUTPUT)))
-        return np.where(out.solvable, code, int(Status.CONSTRAINT_UNSOLVABLE))
-    if not out.solvable:
+    if kin.is_batch(cond):
+        code = (np.where(worst_margin < 0.0, int(Status.STROKE_LIMIT), 0)
+                | np.where(cond > model.max_condition_number, int(Status.SINGULAR), 0)
+                | np.where(finite, 0, int(Status.NON_FINITE_OUTPUT)))
+        return np.where(solvable, code, int(Status.CONSTRAINT_UNSOLVABLE))
+    if not solvable:
         return int(Status.CONSTRAINT_UNSOLVABLE)
-    return ((int(Status.STROKE_LIMIT) if min(out.stroke_margin) < 0.0 else 0)
-            | (int(Status.SINGULAR) if out.cond > model.max_condition_number else 0)
-            | (0 if finite_out else int(Status.NON_FINITE_OUTPUT)))
+    return ((int(Status.STROKE_LIMIT) if worst_margin < 0.0 else 0)
+            | (int(Status.SINGULAR) if cond > model.max_condition_number else 0)
+            | (0 if finite else int(Status.NON_FINITE_OUTPUT)))
 
 
-def _package_single(model: Model, out: _Outputs) -> DynamicsResult:
-    """Turn float outputs into a DynamicsResult with Status flags and NaN-masking."""
-    values = [*out.f, *out.f_rigid, *out.tau_c_vec, *out.upu_moment, *out.l, *out.ld,
-              *out.ldd, *out.stroke_margin]
-    # A finite sum proves every output finite (the cheap test); else check one by one.
-    finite = (math.isfinite(sum(values) + out.gamma_dd)
-              or (all(map(math.isfinite, values)) and math.isfinite(out.gamma_dd)))
-    code = _status(model, out, finite)
+def _package_single(model: Model, row: np.ndarray) -> DynamicsResult:
+    """Turn one result row into a DynamicsResult (array fields are views of ``row``)."""
+    v = row.tolist()
+    code = _status(model, v[41] != 0.0, min(v[31:36]), v[40], v[42] != 0.0)
     status = Status.OK if code == 0 else Status(code)
-    arr = np.array(values)  # one allocation; the fields are views of it
     res = DynamicsResult(
-        f=arr[0:5], f_rigid=arr[5:10], tau_c=out.tau_c, tau_c_vec=arr[10:13],
-        upu_moment=arr[13:16], gamma=out.gamma, gamma_d=out.gamma_d, gamma_dd=out.gamma_dd,
-        l=arr[16:21], ld=arr[21:26], ldd=arr[26:31], cond=out.cond,
-        stroke_margin=arr[31:36], status=status)
+        f=row[0:5], f_rigid=row[5:10], tau_c=v[36], tau_c_vec=row[10:13],
+        upu_moment=row[13:16], gamma=v[37], gamma_d=v[38], gamma_dd=v[39], l=row[16:21],
+        ld=row[21:26], ldd=row[26:31], cond=v[40], stroke_margin=row[31:36], status=status)
     return res if status == Status.OK else _mask_invalid(res, np.asarray(int(status)))
 
 
-def _package_batch(model: Model, out: _Outputs) -> DynamicsResult:
-    """Stack (N,) outputs into a DynamicsResult with per-sample Status and NaN-masking."""
-    def stack(items: Sequence[Scalar]) -> np.ndarray:
-        return np.stack(np.broadcast_arrays(*items), axis=-1)
-
-    fields = {'f': stack(out.f), 'f_rigid': stack(out.f_rigid),
-              'tau_c_vec': stack(out.tau_c_vec), 'upu_moment': stack(out.upu_moment),
-              'l': stack(out.l), 'ld': stack(out.ld), 'ldd': stack(out.ldd),
-              'stroke_margin': stack(out.stroke_margin)}
-    finite = np.isfinite(out.gamma_dd)
-    for arr in fields.values():  # the same outputs the float path checks
-        finite &= np.isfinite(arr).all(axis=1)
-    status = np.asarray(_status(model, out, finite), dtype=np.int64)
-    res = DynamicsResult(**fields, tau_c=out.tau_c, gamma=out.gamma, gamma_d=out.gamma_d,
-                         gamma_dd=out.gamma_dd, cond=out.cond, status=status)
+def _package_rows(model: Model, rows: np.ndarray) -> DynamicsResult:
+    """Turn (N, OUTPUT_WIDTH) rows into a DynamicsResult with per-sample Status flags."""
+    col = kernel.COLUMN
+    status = np.asarray(_status(model, rows[:, col['solvable']] != 0.0,
+                                rows[:, 31:36].min(axis=1),
+                                rows[:, col['cond']], rows[:, col['finite']] != 0.0),
+                        dtype=np.int64)
+    fields = {name: rows[:, start] if width == 1 else rows[:, start:start + width]
+              for name, start, width in kernel.OUTPUT_LAYOUT
+              if name not in ('solvable', 'finite')}
+    res = DynamicsResult(**fields, status=status)
     return _mask_invalid(res, status) if status.any() else res
 
 

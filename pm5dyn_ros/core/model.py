@@ -22,6 +22,7 @@ whole, and never changes afterwards. Per-sample quantities live elsewhere.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 import math
 from pathlib import Path
@@ -227,6 +228,13 @@ class Model:
     def to_parameters(self) -> Dict[str, ParameterValue]:
         """Return every model parameter under its dotted name."""
         return dict(self.parameters)
+
+    @functools.cached_property
+    def kernel_parameters(self) -> bytes:
+        """Return the model packed for the compiled kernel (``kernel.PARAMETER_LAYOUT``)."""
+        from pm5dyn_ros.core.kernel import pack_model
+
+        return pack_model(self)
 
 
 def ros_parameters_section(doc: Any, node_name: str, source: str) -> Dict[str, Any]:
