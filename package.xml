@@ -12,6 +12,10 @@
   <maintainer email="maintainers@pm5dyn-ros.invalid">pm5dyn_ros maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <!-- The compiled dynamics kernel (pm5dyn_ros/core/_kernel.c, an optional extension:
+       without a compiler the Python implementation runs). -->
+  <build_depend>python3-dev</build_depend>
+
   <exec_depend>rclpy</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>

@@ -26,7 +26,7 @@ CONFIG = os.path.join(HERE, '..', 'config', 'pm5dyn.yaml')
 
 import reference_dynamics  # noqa: E402
 
-from pm5dyn_ros.core import Model  # noqa: E402
+from pm5dyn_ros.core import kernel, Model  # noqa: E402
 
 State = Tuple[np.ndarray, np.ndarray, np.ndarray]
 
@@ -65,3 +65,8 @@ def random_valid_states(model: Model, seed: int, count: int) -> list:
             if len(out) == count:
                 return out
     raise AssertionError('could not draw enough valid random states')
+
+
+def pytest_report_header() -> str:
+    """Say which dynamics implementation the tests exercise (``PM5DYN_KERNEL``)."""
+    return f'pm5dyn_ros dynamics: {kernel.backend()} ({kernel.__file__})'
