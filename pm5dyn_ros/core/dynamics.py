@@ -192,29 +192,29 @@ def inverse_dynamics_batch(model: Model, x: np.ndarray, xd: np.ndarray, xdd: np.
     if xd.shape[0] != n or xdd.shape[0] != n:
         raise ValueError(f'x, xd, xdd must have the same length ({n}, {xd.shape[0]}, '
                          f'{xdd.shape[0]})')
-    force = np.zeros((n, 3)) if force is None else _as_batch(force, 3, 'force', n)
-    moment = np.zeros((n, 3)) if moment is None else _as_batch(moment, 3, 'moment', n)
-    bad_input = ~(np.isfinite(x).all(1) & np.isfinite(xd).all(1) & np.isfinite(xdd).all(1)
-                  & np.isfinite(force).all(1) & np.isfinite(moment).all(1))
-    if bad_input.any():  # compute the rest on a harmless stand-in, then flag
-        x, xd, xdd = x.copy(), xd.copy(), xdd.copy()
-        x[bad_input] = model.home_pose
-        xd[bad_input] = 0.0
-        xdd[bad_input] = 0.0
-        force = np.where(bad_input[:, None], 0.0, force)
-        moment = np.where(bad_input[:, None], 0.0, moment)
     if not isinstance(frame, WrenchFrame):
         frame = np.asarray(frame)
         if frame.shape != (n,) or frame.dtype != bool:
             raise ValueError(f'frame must be a WrenchFrame or a bool array of shape ({n},), '
                              f'got {frame.dtype} {frame.shape}')
+    # One (N, INPUT_WIDTH) array holds every input: the kernel's layout, and one
+    # finiteness test for all of them.
+    inputs = np.zeros((n, kernel.INPUT_WIDTH))
+    inputs[:, 0:5], inputs[:, 5:10], inputs[:, 10:15] = x, xd, xdd
+    if force is not None:
+        inputs[:, 15:18] = _as_batch(force, 3, 'force', n)
+    if moment is not None:
+        inputs[:, 18:21] = _as_batch(moment, 3, 'moment', n)
+    inputs[:, 21] = (frame is WrenchFrame.PLATFORM if isinstance(frame, WrenchFrame)
+                     else frame)
+    bad_input = ~np.isfinite(inputs).all(axis=1)
+    if bad_input.any():  # compute the rest on a harmless stand-in, then flag
+        inputs[bad_input, 0:21] = (*model.home_pose, *(0.0,) * 16)
     rows = np.empty((n, kernel.OUTPUT_WIDTH))
     with np.errstate(all='ignore'):
         for start in range(0, n, BATCH_CHUNK):
             part = slice(start, start + BATCH_CHUNK)
-            chunk_frame = frame if isinstance(frame, WrenchFrame) else frame[part]
-            rows[part] = _solve_rows(model, x[part], xd[part], xdd[part], force[part],
-                                     moment[part], chunk_frame)
+            rows[part] = _solve_rows(model, inputs[part])
     res = _package_rows(model, rows)
     if bad_input.any():
         res = _mask_invalid(res, np.where(bad_input, int(Status.INVALID_INPUT), res.status))
@@ -549,20 +549,16 @@ def _inv_each(mats: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
     return out, singular
 
 
-def _solve_rows(model: Model, x: np.ndarray, xd: np.ndarray, xdd: np.ndarray,
-                force: np.ndarray, moment: np.ndarray,
-                frame: Union[WrenchFrame, np.ndarray]) -> np.ndarray:
-    """Return the (N, OUTPUT_WIDTH) result rows of N finite samples (``kernel``)."""
-    n = x.shape[0]
+def _solve_rows(model: Model, inputs: np.ndarray) -> np.ndarray:
+    """Return the (N, OUTPUT_WIDTH) result rows of N finite (N, INPUT_WIDTH) inputs."""
     if kernel.COMPILED is not None:
-        inputs = np.empty((n, kernel.INPUT_WIDTH))
-        inputs[:, 0:5], inputs[:, 5:10], inputs[:, 10:15] = x, xd, xdd
-        inputs[:, 15:18], inputs[:, 18:21] = force, moment
-        inputs[:, 21] = (frame is WrenchFrame.PLATFORM if isinstance(frame, WrenchFrame)
-                         else frame)
         return kernel.solve(model.kernel_parameters, inputs)
-    cols = [list(np.ascontiguousarray(a.T)) for a in (x, xd, xdd, force, moment)]
-    items = np.broadcast_arrays(*_row_items(_solve(model, *cols, frame)), np.empty(n))
+    cols = list(np.ascontiguousarray(inputs.T))
+    frame = inputs[:, 21] != 0.0
+    out = _solve(model, cols[0:5], cols[5:10], cols[10:15], cols[15:18], cols[18:21],
+                 WrenchFrame.PLATFORM if frame.all() else
+                 WrenchFrame.BASE if not frame.any() else frame)
+    items = np.broadcast_arrays(*_row_items(out), np.empty(inputs.shape[0]))
     rows = np.stack(items, axis=-1)
     rows[:, -1] = (np.isfinite(rows[:, :kernel.CHECKED_COLUMNS]).all(axis=1)
                    & np.isfinite(rows[:, kernel.COLUMN['gamma_dd']]))
