@@ -28,6 +28,7 @@ import pytest
 from pm5dyn_ros.core import (
     inverse_dynamics, inverse_dynamics_batch, kernel, Model, PARAMETERS, WrenchFrame,
 )
+from pm5dyn_ros.core.kinematics import task_from_platform, task_rows_from_platform
 
 compiled = pytest.mark.skipif(kernel.COMPILED is None,
                               reason='the compiled kernel is not built or not selected')
@@ -143,6 +144,33 @@ def test_batch_equals_single_with_the_kernel() -> None:
         assert single.tau_c == batch.tau_c[i] or np.isnan(single.tau_c)
 
 
+@compiled
+def test_projection_matches_the_python_projection(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The kernel's projection equals task_from_platform, one sample at a time and batched.
+
+    Random unit quaternions and rates, some with the pitch beta near +-90 degrees, where
+    the Euler rates grow as 1 / cos(beta).
+    """
+    rng = np.random.default_rng(21)
+    n = 2000
+    quat = rng.normal(size=(n, 4))
+    quat[::50] = [0.0, np.sin(np.pi / 4 - 1e-7), 0.0, np.cos(np.pi / 4 - 1e-7)]
+    quat /= np.linalg.norm(quat, axis=1)[:, None]
+    motions = np.hstack([rng.normal(0, 0.3, (n, 3)), quat, rng.normal(0, 1.0, (n, 12))])
+    rows, python_rows = both(monkeypatch, task_rows_from_platform, motions)
+    assert rows.shape == (n, kernel.TASK_WIDTH)
+    scale = np.maximum(1.0, np.abs(python_rows))
+    assert (np.abs(rows - python_rows) <= 1e-9 * scale).all()
+    for i in range(0, n, 97):
+        m = motions[i].tolist()
+        task = task_from_platform(m[0:3], tuple(m[3:7]), m[7:10], m[10:13], m[13:16],
+                                  m[16:19])
+        single = [*task.x, *task.xd, *task.xdd, task.gamma_cmd, task.gamma_d_cmd]
+        np.testing.assert_allclose(rows[i], single, rtol=1e-9, atol=1e-12)
+    with pytest.raises(ValueError, match=r'motions must have shape \(N, 19\)'):
+        task_rows_from_platform(motions[:, :18])
+
+
 def test_parameter_layout_matches_the_model() -> None:
     """pack_model fills exactly PARAMETER_COUNT doubles, in PARAMETER_LAYOUT order."""
     model = Model.default()
@@ -175,6 +203,10 @@ def test_kernel_rejects_wrong_buffer_sizes() -> None:
         kernel.COMPILED.solve(params, good_in, np.empty(kernel.OUTPUT_WIDTH))
     with pytest.raises(TypeError):
         kernel.COMPILED.solve(params, good_in, b'\0' * 8 * 2 * kernel.OUTPUT_WIDTH)
+    with pytest.raises(ValueError, match='motions: need a multiple of 19 doubles'):
+        kernel.COMPILED.project(np.zeros(20), np.empty(kernel.TASK_WIDTH))
+    with pytest.raises(ValueError, match='out: need 34 doubles for 2 motions'):
+        kernel.COMPILED.project(np.zeros(38), np.empty(kernel.TASK_WIDTH))
 
 
 def test_backend_choice_is_reported() -> None:

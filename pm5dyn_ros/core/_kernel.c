@@ -26,7 +26,8 @@
  * The model arrives packed as doubles (layout: pm5dyn_ros/core/kernel.py,
  * PARAMETER_LAYOUT, mirrored by the enum below), a sample as 22 doubles
  * (x[5], xd[5], xdd[5], force[3], moment[3], 1 if the wrench is in the platform
- * frame else 0), and the results leave as 42 doubles (kernel.py, OUTPUT_LAYOUT).
+ * frame else 0), and the results leave as 43 doubles (kernel.py, OUTPUT_LAYOUT).
+ * ``project`` transcribes kinematics.task_from_platform (19 doubles in, 17 out).
  * Status flags and NaN-masking stay in Python (dynamics.py) for both paths.
  * Plain C99 and the CPython buffer protocol: no numpy headers.
  */
@@ -52,7 +53,7 @@ enum {
   O_GAMMA_DD = 39, O_COND = 40, O_SOLVABLE = 41, O_FINITE = 42, O_COUNT = 43
 };
 
-enum { IN_COUNT = 22 };
+enum { IN_COUNT = 22, MOTION_COUNT = 19, TASK_COUNT = 17 };
 
 #define NUM_LEGS 5
 #define HALF_PI 1.5707963267948966
@@ -431,6 +432,37 @@ static void solve_sample(const double *P, const double *in, double *out) {
   out[O_FINITE] = outputs_finite(out) ? 1.0 : 0.0;
 }
 
+/* kinematics.task_from_platform: a commanded platform motion (p, quaternion x y z w, pdot,
+ * omega, pddot, omegadot: MOTION_COUNT doubles) onto x, xd, xdd, gamma_cmd, gamma_d_cmd. */
+static void project_sample(const double *in, double *out) {
+  double qx = in[3], qy = in[4], qz = in[5], qw = in[6];
+  double r02 = 2.0 * (qx * qz + qy * qw);
+  double r12 = 2.0 * (qy * qz - qx * qw);
+  double r22 = 1.0 - 2.0 * (qx * qx + qy * qy);
+  double r01 = 2.0 * (qx * qy - qz * qw);
+  double r00 = 1.0 - 2.0 * (qy * qy + qz * qz);
+  double alpha = atan2(-r12, r22);
+  double lo = r02 > -1.0 ? r02 : -1.0;  /* min(1, max(-1, r02)) as Python */
+  double beta = asin(lo < 1.0 ? lo : 1.0);
+  double gamma = atan2(-r01, r00);
+  double sa = sin(alpha), ca = cos(alpha), sb = sin(beta), cb = cos(beta);
+  double wx = in[10], wy = in[11], wz = in[12];
+  double gd = (ca * wz - sa * wy) / cb;
+  double ad = wx - gd * sb, bd = ca * wy + sa * wz;
+  double o1y = bd * ca, o1z = bd * sa;
+  double e3x = sb, e3y = -sa * cb, e3z = ca * cb;
+  double adb = ad * bd;
+  double dx = in[16], dy = in[17], dz = in[18];
+  double ux = dx - gd * (o1y * e3z - o1z * e3y);
+  double uy = dy + adb * sa - gd * (o1z * e3x - ad * e3z);
+  double uz = dz - adb * ca - gd * (ad * e3y - o1y * e3x);
+  double gdd_cb = ca * uz - sa * uy;
+  double x[17] = {in[0], in[1], in[2], alpha, beta, in[7], in[8], in[9], ad, bd,
+                  in[13], in[14], in[15], ux - gdd_cb / cb * sb, ca * uy + sa * uz,
+                  gamma, gd};
+  for (int i = 0; i < TASK_COUNT; ++i) out[i] = x[i];
+}
+
 /* Release the GIL for batches above this size: the loop touches no Python object. */
 #define GIL_RELEASE_SAMPLES 64
 
@@ -479,11 +511,44 @@ done:
   return result;
 }
 
+static PyObject *kernel_project(PyObject *self, PyObject *args) {
+  Py_buffer inputs, out;
+  (void)self;
+  if (!PyArg_ParseTuple(args, "y*w*", &inputs, &out)) return NULL;
+  PyObject *result = NULL;
+  Py_ssize_t row_in = MOTION_COUNT * sizeof(double), row_out = TASK_COUNT * sizeof(double);
+  if (inputs.len % row_in != 0) {
+    PyErr_Format(PyExc_ValueError, "motions: need a multiple of %d doubles, got %zd bytes",
+                 MOTION_COUNT, inputs.len);
+    goto done;
+  }
+  Py_ssize_t n = inputs.len / row_in;
+  if (out.len != n * row_out) {
+    PyErr_Format(PyExc_ValueError, "out: need %zd doubles for %zd motions, got %zd bytes",
+                 n * TASK_COUNT, n, out.len);
+    goto done;
+  }
+  const double *in = (const double *)inputs.buf;
+  double *o = (double *)out.buf;
+  for (Py_ssize_t i = 0; i < n; ++i) project_sample(in + i * MOTION_COUNT, o + i * TASK_COUNT);
+  Py_INCREF(Py_None);
+  result = Py_None;
+done:
+  PyBuffer_Release(&inputs);
+  PyBuffer_Release(&out);
+  return result;
+}
+
 static PyMethodDef kernel_methods[] = {
   {"solve", kernel_solve, METH_VARARGS,
    "solve(parameters, inputs, out)\n--\n\n"
    "Inverse dynamics of N samples: parameters holds PARAMETER_COUNT doubles, inputs\n"
    "N * INPUT_COUNT doubles (C order), out N * OUTPUT_COUNT writable doubles."},
+  {"project", kernel_project, METH_VARARGS,
+   "project(motions, out)\n--\n\n"
+   "Project N commanded platform motions (N * MOTION_COUNT doubles: p, quaternion,\n"
+   "pdot, omega, pddot, omegadot) onto task coordinates (N * TASK_COUNT doubles: x, xd,\n"
+   "xdd, gamma_cmd, gamma_d_cmd), as kinematics.task_from_platform."},
   {NULL, NULL, 0, NULL}
 };
 
@@ -500,7 +565,9 @@ PyMODINIT_FUNC PyInit__kernel(void) {
   if (mod == NULL) return NULL;
   if (PyModule_AddIntConstant(mod, "PARAMETER_COUNT", P_COUNT) < 0
       || PyModule_AddIntConstant(mod, "INPUT_COUNT", IN_COUNT) < 0
-      || PyModule_AddIntConstant(mod, "OUTPUT_COUNT", O_COUNT) < 0) {
+      || PyModule_AddIntConstant(mod, "OUTPUT_COUNT", O_COUNT) < 0
+      || PyModule_AddIntConstant(mod, "MOTION_COUNT", MOTION_COUNT) < 0
+      || PyModule_AddIntConstant(mod, "TASK_COUNT", TASK_COUNT) < 0) {
     Py_DECREF(mod);
     return NULL;
   }

@@ -66,6 +66,11 @@ OUTPUT_WIDTH = 43
 #: Columns the ``finite`` flag covers: f .. stroke_margin, and gamma_dd.
 CHECKED_COLUMNS = 36
 COLUMN: Dict[str, int] = {name: start for name, start, _ in OUTPUT_LAYOUT}
+#: A commanded platform motion row (``project``): p (3), quaternion x y z w (4), pdot (3),
+#: omega (3), pddot (3), omegadot (3); and its task row: x (5), xd (5), xdd (5),
+#: gamma_cmd, gamma_d_cmd.
+MOTION_WIDTH = 19
+TASK_WIDTH = 17
 
 
 def _load(choice: str) -> Optional[ModuleType]:
@@ -79,11 +84,12 @@ def _load(choice: str) -> Optional[ModuleType]:
         if choice == 'compiled':
             raise
         return None
-    counts = (_kernel.PARAMETER_COUNT, _kernel.INPUT_COUNT, _kernel.OUTPUT_COUNT)
-    if counts != (PARAMETER_COUNT, INPUT_WIDTH, OUTPUT_WIDTH):
+    counts = (_kernel.PARAMETER_COUNT, _kernel.INPUT_COUNT, _kernel.OUTPUT_COUNT,
+              _kernel.MOTION_COUNT, _kernel.TASK_COUNT)
+    expected = (PARAMETER_COUNT, INPUT_WIDTH, OUTPUT_WIDTH, MOTION_WIDTH, TASK_WIDTH)
+    if counts != expected:
         raise ImportError(f'pm5dyn_ros.core._kernel layout {counts} does not match '
-                          f'kernel.py {(PARAMETER_COUNT, INPUT_WIDTH, OUTPUT_WIDTH)}: '
-                          'rebuild the package')
+                          f'kernel.py {expected}: rebuild the package')
     return _kernel
 
 
@@ -108,6 +114,16 @@ def pack_model(model: 'Model') -> bytes:
             raise ValueError(f'kernel parameter {name}: {flat.size} values, layout {size}')
         values.extend(flat.tolist())
     return struct.pack(f'{PARAMETER_COUNT}d', *values)
+
+
+def project(motions: np.ndarray) -> np.ndarray:
+    """Run the kernel's projection on (N, MOTION_WIDTH) rows; return (N, TASK_WIDTH)."""
+    if COMPILED is None:
+        raise RuntimeError('the compiled kernel is not in use (kernel.backend() == python)')
+    motions = np.ascontiguousarray(motions, dtype=np.float64)
+    out = np.empty((motions.shape[0], TASK_WIDTH))
+    COMPILED.project(motions, out)
+    return out
 
 
 def solve(parameters: bytes, inputs: np.ndarray) -> np.ndarray:

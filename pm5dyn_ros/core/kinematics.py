@@ -26,6 +26,7 @@ from typing import TYPE_CHECKING, List, Sequence, Tuple
 
 import numpy as np
 
+from pm5dyn_ros.core import kernel
 from pm5dyn_ros.core.vec3 import (
     add, cross, dot, Mat3, Scalar, sub, Vec3,
 )
@@ -379,3 +380,23 @@ def task_from_platform(p: Vec3, quat: Tuple[Scalar, Scalar, Scalar, Scalar], vel
     add_, bdd = ux - gdd_cb / cb * sb, ca * uy + sa * uz
     return TaskState((p[0], p[1], p[2], alpha, beta), (vel[0], vel[1], vel[2], ad, bd),
                      (acc[0], acc[1], acc[2], add_, bdd), gamma, gd)
+
+
+def task_rows_from_platform(motions: np.ndarray) -> np.ndarray:
+    """Project N commanded platform motions at once (``task_from_platform`` on a batch).
+
+    ``motions`` is (N, 19): p, unit quaternion (x, y, z, w), pdot, omega, pddot, omegadot,
+    all in {A}. Returns (N, 17): x (5), xd (5), xdd (5), gamma_cmd, gamma_d_cmd. Runs the
+    compiled kernel when it is in use (one call), else ``task_from_platform`` on columns.
+    """
+    motions = np.asarray(motions, dtype=np.float64)
+    if motions.ndim != 2 or motions.shape[1] != kernel.MOTION_WIDTH:
+        raise ValueError(f'motions must have shape (N, {kernel.MOTION_WIDTH}), '
+                         f'got {motions.shape}')
+    if kernel.COMPILED is not None:
+        return kernel.project(motions)
+    c = list(np.ascontiguousarray(motions.T))
+    with np.errstate(all='ignore'):
+        task = task_from_platform(c[0:3], c[3:7], c[7:10], c[10:13], c[13:16], c[16:19])
+    return np.stack([*task.x, *task.xd, *task.xdd, task.gamma_cmd, task.gamma_d_cmd],
+                    axis=-1)
