@@ -34,10 +34,12 @@ its two JointTrajectory outputs.
 from __future__ import annotations
 
 import array
+import dataclasses
 from dataclasses import dataclass
+import itertools
 import math
 import operator
-from typing import Any, Callable, List, Optional, Sequence, Tuple
+from typing import Any, Callable, Iterable, List, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -353,7 +355,10 @@ class TrajectoryInput(MotionRows):
 
     ``time_from_start_ns`` (N,) int64. ``errors`` holds (index, MessageError) of the
     points that failed validation; their rows hold a harmless stand-in (home-like zeros,
-    identity orientation) and must not be used.
+    identity orientation) and must not be used. ``durations`` are the points'
+    time_from_start Duration objects when every one is normalised (0 <= nanosec < 1e9),
+    so that each equals ``duration(time_from_start_ns[k])`` and the outputs can reuse it
+    (``OutputBuilder.trajectory``); None otherwise.
     """
 
     stamp_ns: int
@@ -361,6 +366,7 @@ class TrajectoryInput(MotionRows):
     joint_index: int
     time_from_start_ns: np.ndarray
     errors: Tuple[Tuple[int, MessageError], ...]
+    durations: Optional[List[Any]] = None
 
     def __len__(self) -> int:
         """Return the number of points."""
@@ -394,6 +400,38 @@ def trajectory_point_sample(point: Any, joint: int, index: int, stamp_ns: int,
     plus time_from_start). The same validation as the three input topics: raises
     ``MessageError`` naming the field (``desired_trajectory.points[3].velocities[0]...``).
     """
+    v = trajectory_point_values(point, joint, index, quaternion_tolerance, topic)
+    return (PoseSample(stamp_ns, frame_id, v[0:3], v[3:7]),
+            MotionSample(stamp_ns, frame_id, v[7:10], v[10:13]),
+            MotionSample(stamp_ns, frame_id, v[13:16], v[16:19]))
+
+
+def trajectory_point_values(point: Any, joint: int, index: int, quaternion_tolerance: float,
+                            topic: str = TRAJECTORY_TOPIC) -> Tuple[float, ...]:
+    """Return the 19 validated numbers of point ``index`` in ``STAND_IN_ROW``'s layout.
+
+    Position, unit quaternion (normalised as in ``normalized_quaternion``), velocity,
+    omega, acceleration, omega_dot of the platform joint (index ``joint``). The same
+    validation and ``MessageError`` as ``trajectory_point_sample``; the field names are
+    only formatted when a check fails.
+    """
+    try:
+        v = tuple(map(float, _TRANSFORM_VALUES(point.transforms[joint])
+                      + _TWIST_VALUES(point.velocities[joint])
+                      + _TWIST_VALUES(point.accelerations[joint])))
+    except IndexError:
+        v = None
+    if v is not None and math.isfinite(sum(v)):  # an overflow of the sum: checked below
+        qx, qy, qz, qw = v[3:7]
+        norm = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
+        if norm >= ZERO_QUATERNION_NORM and abs(norm - 1.0) <= quaternion_tolerance:
+            return v[0:3] + (qx / norm, qy / norm, qz / norm, qw / norm) + v[7:19]
+    return _checked_point_values(point, joint, index, quaternion_tolerance, topic)
+
+
+def _checked_point_values(point: Any, joint: int, index: int, quaternion_tolerance: float,
+                          topic: str) -> Tuple[float, ...]:
+    """``trajectory_point_values`` field by field, raising the error of the first bad one."""
     field = f'{topic}.points[{index}]'
     for name in ('transforms', 'velocities', 'accelerations'):
         if len(getattr(point, name)) <= joint:
@@ -402,14 +440,10 @@ def trajectory_point_sample(point: Any, joint: int, index: int, stamp_ns: int,
     tr, vel, acc = point.transforms[joint], point.velocities[joint], point.accelerations[joint]
     tf = f'{field}.transforms[{joint}]'
     vf, af = f'{field}.velocities[{joint}]', f'{field}.accelerations[{joint}]'
-    pose = PoseSample(stamp_ns, frame_id, _vector(tr.translation, f'{tf}.translation'),
-                      normalized_quaternion(tr.rotation, f'{tf}.rotation',
-                                            quaternion_tolerance))
-    twist = MotionSample(stamp_ns, frame_id, _vector(vel.linear, f'{vf}.linear'),
-                         _vector(vel.angular, f'{vf}.angular'))
-    accel = MotionSample(stamp_ns, frame_id, _vector(acc.linear, f'{af}.linear'),
-                         _vector(acc.angular, f'{af}.angular'))
-    return pose, twist, accel
+    return (_vector(tr.translation, f'{tf}.translation')
+            + normalized_quaternion(tr.rotation, f'{tf}.rotation', quaternion_tolerance)
+            + _vector(vel.linear, f'{vf}.linear') + _vector(vel.angular, f'{vf}.angular')
+            + _vector(acc.linear, f'{af}.linear') + _vector(acc.angular, f'{af}.angular'))
 
 
 # One C-level call reads all numbers of a Transform (7) or a Twist (6).
@@ -418,6 +452,7 @@ _TRANSFORM_VALUES = operator.attrgetter(
     'rotation.z', 'rotation.w')
 _TWIST_VALUES = operator.attrgetter('linear.x', 'linear.y', 'linear.z', 'angular.x',
                                     'angular.y', 'angular.z')
+_SEC, _NANOSEC = operator.attrgetter('sec'), operator.attrgetter('nanosec')
 #: The numbers of a point that failed validation: home-like zeros, identity orientation.
 STAND_IN_ROW = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0) + (0.0,) * 12
 
@@ -433,32 +468,42 @@ def trajectory_arrays(msg: Any, joint: int, quaternion_tolerance: float,
     (``time_not_increasing``: a joint_trajectory_controller refuses such a trajectory).
     """
     stamp = stamp_to_ns(msg.header.stamp)
-    rows: List[Tuple[float, ...]] = []
-    tfs: List[int] = []
+    points = msg.points
+    n = len(points)
+    durations = [pt.time_from_start for pt in points]
+    secs = list(map(_SEC, durations))
+    nanosecs = list(map(_NANOSEC, durations))
+    tfs = [sec * NS_PER_S + nanosec for sec, nanosec in zip(secs, nanosecs)]
     short: List[int] = []
-    for i, pt in enumerate(msg.points):
-        d = pt.time_from_start
-        tfs.append(d.sec * NS_PER_S + d.nanosec)
-        try:
-            tr, vel, acc = pt.transforms[joint], pt.velocities[joint], pt.accelerations[joint]
-        except IndexError:
-            short.append(i)
-            rows.append(STAND_IN_ROW)
-            continue
-        rows.append(_TRANSFORM_VALUES(tr) + _TWIST_VALUES(vel) + _TWIST_VALUES(acc))
-    data = np.array(rows, dtype=np.float64)
+    try:
+        rows = [_TRANSFORM_VALUES(pt.transforms[joint]) + _TWIST_VALUES(pt.velocities[joint])
+                + _TWIST_VALUES(pt.accelerations[joint]) for pt in points]
+    except IndexError:  # a point without an entry for the joint: mark it, read the rest
+        rows = []
+        for i, pt in enumerate(points):
+            try:
+                tr, vel, acc = (pt.transforms[joint], pt.velocities[joint],
+                                pt.accelerations[joint])
+            except IndexError:
+                short.append(i)
+                rows.append(STAND_IN_ROW)
+                continue
+            rows.append(_TRANSFORM_VALUES(tr) + _TWIST_VALUES(vel) + _TWIST_VALUES(acc))
+    data = np.fromiter(itertools.chain.from_iterable(rows), np.float64,
+                       n * len(STAND_IN_ROW)).reshape(n, len(STAND_IN_ROW))
     tfs_ns = np.array(tfs, dtype=np.int64)
     quat = data[:, 3:7]
     with np.errstate(invalid='ignore', over='ignore'):
         norm = np.sqrt(np.einsum('ij,ij->i', quat, quat))
         good = (np.isfinite(data).all(axis=1) & (norm >= ZERO_QUATERNION_NORM)
                 & (np.abs(norm - 1.0) <= quaternion_tolerance))
-    good[short] = False
+    if short:
+        good[short] = False
     errors: List[Tuple[int, MessageError]] = []
     if not good.all():
         for i in np.flatnonzero(~good).tolist():
             try:
-                trajectory_point_sample(msg.points[i], joint, i, stamp, msg.header.frame_id,
+                trajectory_point_sample(points[i], joint, i, stamp, msg.header.frame_id,
                                         quaternion_tolerance, topic)
             except MessageError as exc:
                 errors.append((i, exc))
@@ -466,10 +511,10 @@ def trajectory_arrays(msg: Any, joint: int, quaternion_tolerance: float,
                 raise AssertionError(f'point {i} failed the array validation only')
         data[~good] = STAND_IN_ROW
         norm[~good] = 1.0
-    later = np.flatnonzero(np.diff(tfs_ns) <= 0) + 1
+    later = np.flatnonzero(tfs_ns[1:] <= tfs_ns[:-1])
     if later.size:
         bad = {i for i, _ in errors}
-        for i in later.tolist():
+        for i in (later + 1).tolist():
             if i not in bad:
                 errors.append((i, MessageError(
                     f'{topic}.points[{i}].time_from_start', int(tfs_ns[i]),
@@ -477,7 +522,10 @@ def trajectory_arrays(msg: Any, joint: int, quaternion_tolerance: float,
                     'time_not_increasing')))
         errors.sort(key=lambda e: e[0])
     data[:, 3:7] /= norm[:, None]
-    return TrajectoryInput(data, stamp, msg.header.frame_id, joint, tfs_ns, tuple(errors))
+    # The input's Durations are the outputs' time_from_start when already normalised.
+    reusable = n > 0 and min(nanosecs) >= 0 and max(nanosecs) < NS_PER_S
+    return TrajectoryInput(data, stamp, msg.header.frame_id, joint, tfs_ns, tuple(errors),
+                           durations if reusable else None)
 
 
 def quaternion_from_matrix(rot: Sequence[Sequence[float]]) -> Quat:
@@ -637,6 +685,7 @@ class OutputBuilder:
         self.joint_names = list(joint_names)
         self.constraint_names = [constraint_joint]
         self._empty = types.float_array(np.empty(0))
+        self._positional_points = _takes_positional(types.JointTrajectoryPoint, _POINT_FIELDS)
         self.base_frame = base_frame
         self.joint_trajectory = joint_trajectory
         self.time_from_start_ns = int(time_from_start_ns)
@@ -673,8 +722,9 @@ class OutputBuilder:
             accelerations=fa(result.ldd[index]), effort=fa(result.f[index]),
             time_from_start=duration(t, time_from_start_ns))
 
-    def trajectory(self, stamp_ns: int, result: Any, time_from_start_ns: np.ndarray,
-                   rows: Optional[np.ndarray] = None) -> TrajectoryOutputs:
+    def trajectory(self, stamp_ns: int, result: Any, time_from_start_ns: Any,
+                   rows: Optional[np.ndarray] = None,
+                   durations: Optional[Sequence[Any]] = None) -> TrajectoryOutputs:
         """Return the ``TrajectoryOutputs`` of the points ``rows`` of ``result``.
 
         ``result`` is a batch (N,) ``DynamicsResult`` (``rows`` selects the points to
@@ -682,33 +732,82 @@ class OutputBuilder:
         ``time_from_start_ns[k]``; both messages carry the input's header stamp. Every
         float64[] field is filled from one conversion of the whole array
         (``MessageTypes.float_rows``); the two messages share the Duration objects.
+        ``durations`` (optional, one per point of ``result``) are Duration objects equal
+        to ``time_from_start_ns`` (e.g. the input's, see ``TrajectoryInput``): when they
+        are of this builder's Duration class they are used as they are, not rebuilt.
         """
         t = self.types
         hdr = header(t, stamp_ns, self.base_frame)
         l, ld, ldd, f = result.l, result.ld, result.ldd, result.f
-        tau = np.atleast_1d(np.asarray(result.tau_c, dtype=np.float64))
-        tfs = np.atleast_1d(np.asarray(time_from_start_ns, dtype=np.int64))
-        if l.ndim == 1:
-            l, ld, ldd, f = l[None], ld[None], ldd[None], f[None]
-        elif rows is not None:
-            l, ld, ldd, f, tau, tfs = l[rows], ld[rows], ldd[rows], f[rows], tau[rows], tfs[rows]
         fr = t.float_rows
-        positions, velocities, accelerations, efforts = fr(l), fr(ld), fr(ldd), fr(f)
-        torques = fr(tau[:, None])
-        point, dur, empty = t.JointTrajectoryPoint, t.Duration, self._empty
-        secs, nsecs = np.divmod(tfs, NS_PER_S)
-        durations = [dur(sec=s, nanosec=n) for s, n in zip(secs.tolist(), nsecs.tolist())]
-        points = [point(positions=p, velocities=v, accelerations=a, effort=e,
-                        time_from_start=d)
-                  for p, v, a, e, d in zip(positions, velocities, accelerations, efforts,
-                                           durations)]
-        torque_points = [point(positions=empty, velocities=empty, accelerations=empty,
-                               effort=e, time_from_start=d)
-                         for e, d in zip(torques, durations)]
+        if l.ndim == 1:  # one point: no batch arrays, no row selection
+            positions, velocities, accelerations, efforts = ([r] for r in fr((l, ld, ldd, f)))
+            torques = [t.float_array([float(result.tau_c)])]
+            try:
+                tfs: Any = [int(time_from_start_ns[0])]
+            except (TypeError, IndexError):  # a scalar
+                tfs = [int(time_from_start_ns)]
+        else:
+            tau = np.asarray(result.tau_c, dtype=np.float64)
+            tfs = np.asarray(time_from_start_ns, dtype=np.int64)
+            if rows is not None:
+                l, ld, ldd, f, tau, tfs = (l[rows], ld[rows], ldd[rows], f[rows], tau[rows],
+                                           tfs[rows])
+                if durations is not None:
+                    durations = [durations[i] for i in
+                                 np.arange(len(durations))[rows].tolist()]
+            n = l.shape[0]
+            block = fr(np.concatenate((l, ld, ldd, f)))  # 4 n rows, one conversion
+            positions, velocities = block[:n], block[n:2 * n]
+            accelerations, efforts = block[2 * n:3 * n], block[3 * n:]
+            torques = fr(tau[:, None])
+        if durations is None or set(map(type, durations)) != {t.Duration}:
+            durations = self._durations(tfs)
+        empty = itertools.repeat(self._empty)  # endless: the points end with the torques
         return TrajectoryOutputs(
-            t.JointTrajectory(header=hdr, joint_names=self.joint_names, points=points),
+            t.JointTrajectory(header=hdr, joint_names=self.joint_names, points=self._points(
+                positions, velocities, accelerations, efforts, durations)),
             t.JointTrajectory(header=hdr, joint_names=self.constraint_names,
-                              points=torque_points))
+                              points=self._points(empty, empty, empty, torques, durations)))
+
+    def _durations(self, time_from_start_ns: Any) -> List[Any]:
+        """Return one Duration per time_from_start (integer ns)."""
+        dur = self.types.Duration
+        if isinstance(time_from_start_ns, np.ndarray):
+            secs, nsecs = np.divmod(time_from_start_ns, NS_PER_S)
+            pairs: Iterable[Tuple[int, int]] = zip(secs.tolist(), nsecs.tolist())
+        else:
+            pairs = (divmod(int(v), NS_PER_S) for v in time_from_start_ns)
+        return [dur(sec=s, nanosec=n) for s, n in pairs]
+
+    def _points(self, positions: Iterable[Any], velocities: Iterable[Any],
+                accelerations: Iterable[Any], efforts: Iterable[Any],
+                durations: Iterable[Any]) -> List[Any]:
+        """Return the JointTrajectoryPoints of the fields, point by point."""
+        point = self.types.JointTrajectoryPoint
+        if self._positional_points:  # a dataclass (rosbags): one C-level map
+            return list(map(point, positions, velocities, accelerations, efforts, durations))
+        return [point(positions=p, velocities=v, accelerations=a, effort=e,
+                      time_from_start=d)
+                for p, v, a, e, d in zip(positions, velocities, accelerations, efforts,
+                                         durations)]
+
+
+def _takes_positional(cls: Any, names: Tuple[str, ...]) -> bool:
+    """Return True if ``cls`` is a dataclass whose __init__ takes ``names`` in order.
+
+    rosbags message classes are; rclpy's take keyword arguments only.
+    """
+    if not dataclasses.is_dataclass(cls):
+        return False
+    init = [f for f in dataclasses.fields(cls) if f.init]
+    rest = init[len(names):]
+    return (tuple(f.name for f in init[:len(names)]) == names
+            and all(f.default is not dataclasses.MISSING
+                    or f.default_factory is not dataclasses.MISSING for f in rest))
+
+
+_POINT_FIELDS = ('positions', 'velocities', 'accelerations', 'effort', 'time_from_start')
 
 
 def diagnostic_array(types: MessageTypes, stamp_ns: int, level: int, name: str,

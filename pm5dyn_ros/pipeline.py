@@ -28,6 +28,7 @@ compute-time percentiles feed the diagnostics (``diagnostics.DiagnosticsReporter
 from __future__ import annotations
 
 from dataclasses import dataclass, field, fields, replace
+import functools
 import math
 import time
 from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
@@ -38,12 +39,12 @@ from pm5dyn_ros.core import (
     inverse_dynamics, inverse_dynamics_batch, Model, SampleError, Status, WrenchFrame,
 )
 from pm5dyn_ros.core.dynamics import DynamicsResult
-from pm5dyn_ros.core.kinematics import task_from_platform
+from pm5dyn_ros.core.kinematics import task_from_platform, task_rows_from_platform
 from pm5dyn_ros.messages import (
-    accel_from_msg, MessageError, MessageTypes, MotionRows, MotionSample, NS_PER_S,
-    OutputBuilder, Outputs, pose_from_msg, PoseSample, seconds_to_ns, STAND_IN_ROW, stamp_to_ns,
-    trajectory_arrays, trajectory_joint_index, trajectory_point_sample, TRAJECTORY_TOPIC,
-    TrajectoryOutputs, twist_from_msg, wrench_from_msg,
+    accel_from_msg, MessageError, MessageTypes, MotionRows, NS_PER_S, OutputBuilder,
+    Outputs, pose_from_msg, Quat, seconds_to_ns, STAND_IN_ROW, stamp_to_ns,
+    trajectory_arrays, trajectory_joint_index, trajectory_point_values, TRAJECTORY_TOPIC,
+    TrajectoryOutputs, twist_from_msg, Vec3, wrench_from_msg,
 )
 from pm5dyn_ros.pairing import (
     ACCEL, POSE, Sample, StampSynchronizer, TWIST, WRENCH_EXPIRED, WRENCH_FRESH,
@@ -365,6 +366,7 @@ _SAMPLE_FIELDS = _Fields('desired_pose', 'desired_pose.pose.orientation',
                          'desired_twist.twist.angular')
 
 
+@functools.lru_cache(maxsize=256)  # the one-point path asks for (0, joint) every time
 def _point_fields(index: int, joint: int) -> _Fields:
     point = f'{TRAJECTORY_TOPIC}.points[{index}]'
     return _Fields(point, f'{point}.transforms[{joint}].rotation',
@@ -546,9 +548,15 @@ class DynamicsProcessor:
                 Rejection(exc.code, str(exc))),))
         warnings: List[Notice] = []
         if len(msg.points) == 1:
-            times, x, res, rejections = self._trajectory_point(msg, joint, stamp, warnings)
-        else:
-            times, x, res, rejections = self._trajectory_chunk(msg, joint, stamp, warnings)
+            return self._trajectory_point(msg, joint, stamp, warnings, start)
+        chunk = trajectory_arrays(msg, joint, cfg.quaternion_tolerance)
+        tfs = chunk.time_from_start_ns
+        times = tfs + stamp
+        batch = BatchInput(chunk.rows, times,
+                           tuple(Rejection(e.code, str(e), i) for i, e in chunk.errors))
+        out = self.process_batch(batch, self.wrenches_at(times), joint)
+        warnings.extend(out.warnings)
+        x, res, rejections = out.x, out.result, out.rejections
         n = times.shape[0]
         for r in rejections:
             self._count_rejection(r)
@@ -556,57 +564,54 @@ class DynamicsProcessor:
         if rejections and (not cfg.trajectory_partial_output or len(rejections) == n):
             c.trajectories_rejected += 1
             c.trajectory_points_withheld += n - len(rejections)
-            return TrajectoryOutcome(stamp, None, res, tuple(rejections), tuple(warnings),
+            return TrajectoryOutcome(stamp, None, res, rejections, tuple(warnings),
                                      (), tuple(times.tolist()), x)
-        tfs = times - stamp
         if rejections:
-            good = np.ones(n, dtype=bool)
-            good[[r.index for r in rejections]] = False
-            rows = np.flatnonzero(good)
+            rows = np.flatnonzero(out.good)
+            published = tuple(rows.tolist())
             c.trajectories_partial += 1
-            outputs = self._builder.trajectory(stamp, res, tfs, rows)
+            outputs = self._builder.trajectory(stamp, res, tfs, rows, chunk.durations)
         else:
-            rows = np.arange(n)
-            outputs = self._builder.trajectory(stamp, res, tfs)
-        c.computed += rows.shape[0]
+            published = tuple(range(n))
+            outputs = self._builder.trajectory(stamp, res, tfs, None, chunk.durations)
+        c.computed += len(published)
         c.trajectories_computed += 1
         self._record_trajectory_time(time.perf_counter_ns() - start)
-        return TrajectoryOutcome(stamp, outputs, res, tuple(rejections), tuple(warnings),
-                                 tuple(rows.tolist()), tuple(times.tolist()), x)
+        return TrajectoryOutcome(stamp, outputs, res, rejections, tuple(warnings),
+                                 published, tuple(times.tolist()), x)
 
-    def _trajectory_point(self, msg: Any, joint: int, stamp: int, warnings: List[Notice]
-                          ) -> Tuple[np.ndarray, np.ndarray, Optional[DynamicsResult],
-                                     List[Rejection]]:
+    def _trajectory_point(self, msg: Any, joint: int, stamp: int, warnings: List[Notice],
+                          start: int) -> TrajectoryOutcome:
         """One-point message: the float path shared with the three-topic samples."""
         point = msg.points[0]
         d = point.time_from_start
-        t = stamp + d.sec * NS_PER_S + d.nanosec
-        times = np.array([t], dtype=np.int64)
-        x = np.full((1, 5), math.nan)
+        tfs = d.sec * NS_PER_S + d.nanosec
+        t = stamp + tfs
+        times = (t,)
+        c = self._counters
         try:
-            pose, twist, accel = trajectory_point_sample(
-                point, joint, 0, t, msg.header.frame_id, self._config.quaternion_tolerance)
+            v = trajectory_point_values(point, joint, 0, self._config.quaternion_tolerance)
         except MessageError as exc:
-            return times, x, None, [Rejection(exc.code, str(exc), 0)]
-        task_x, res, rejection = self._compute(pose, twist, accel,
-                                               self._wrench_at(t, warnings),
-                                               _point_fields(0, joint), warnings)
-        if task_x is not None:
-            x[0] = task_x
+            rejection: Optional[Rejection] = Rejection(exc.code, str(exc), 0)
+            task_x, res = None, None
+        else:
+            task_x, res, rejection = self._compute(
+                (v[0:3], v[3:7], v[7:10], v[10:13], v[13:16], v[16:19]),
+                self._wrench_at(t, warnings), _point_fields(0, joint), warnings)
+        x = (np.full((1, 5), math.nan) if task_x is None
+             else np.array((task_x,), dtype=np.float64))
         if rejection is not None:
-            return times, x, res, [replace(rejection, index=0)]
-        return times, x, res, []
-
-    def _trajectory_chunk(self, msg: Any, joint: int, stamp: int, warnings: List[Notice]
-                          ) -> Tuple[np.ndarray, np.ndarray, DynamicsResult, List[Rejection]]:
-        """Many points: arrays, then the shared batch path (``process_batch``)."""
-        chunk = trajectory_arrays(msg, joint, self._config.quaternion_tolerance)
-        times = chunk.time_from_start_ns + stamp
-        batch = BatchInput(chunk.rows, times,
-                           tuple(Rejection(e.code, str(e), i) for i, e in chunk.errors))
-        out = self.process_batch(batch, self.wrenches_at(times), joint)
-        warnings.extend(out.warnings)
-        return times, out.x, out.result, list(out.rejections)
+            rejections = (self._count_rejection(replace(rejection, index=0)),)
+            c.trajectories_rejected += 1
+            return TrajectoryOutcome(stamp, None, res, rejections, tuple(warnings), (),
+                                     times, x)
+        # The input's Duration is the output's time_from_start when it is normalised.
+        durations = (d,) if 0 <= d.nanosec < NS_PER_S else None
+        outputs = self._builder.trajectory(stamp, res, (tfs,), None, durations)
+        c.computed += 1
+        c.trajectories_computed += 1
+        self._record_trajectory_time(time.perf_counter_ns() - start)
+        return TrajectoryOutcome(stamp, outputs, res, (), tuple(warnings), (0,), times, x)
 
     # ------------------------------------------------------------------ batch path
 
@@ -641,22 +646,32 @@ class DynamicsProcessor:
         times = np.asarray(times_ns, dtype=np.int64)
         n = times.shape[0]
         look = self._wrenches.lookup_many(times)
-        force, moment = np.zeros((n, 3)), np.zeros((n, 3))
-        in_platform = np.ones(n, dtype=bool)  # zero wrench: the frame does not matter
         fresh = look.state == WRENCH_FRESH
-        if fresh.any():
-            table = look.wrenches
-            forces = np.array([w[1] for w in table], dtype=np.float64)
-            moments = np.array([w[2] for w in table], dtype=np.float64)
-            platform = np.array([w[0] is WrenchFrame.PLATFORM for w in table])
-            idx = look.index[fresh]
-            force[fresh], moment[fresh], in_platform[fresh] = (forces[idx], moments[idx],
-                                                               platform[idx])
-        expired = look.state == WRENCH_EXPIRED
-        wrench_stamps = np.zeros(n, dtype=np.int64)
-        if expired.any():
-            wrench_stamps[expired] = look.wrench_stamps[look.index[expired]]
-        self._wrenches.forget_before(int(times.min()))
+        index = look.index
+        if n and fresh.all() and index.min() == index.max():  # one wrench for every point
+            frame, one_force, one_moment = look.wrenches[int(index[0])]
+            force, moment = np.empty((n, 3)), np.empty((n, 3))
+            force[:], moment[:] = one_force, one_moment
+            in_platform = np.full(n, frame is WrenchFrame.PLATFORM)
+            expired = np.zeros(n, dtype=bool)
+            wrench_stamps = np.zeros(n, dtype=np.int64)
+        else:
+            force, moment = np.zeros((n, 3)), np.zeros((n, 3))
+            in_platform = np.ones(n, dtype=bool)  # zero wrench: the frame does not matter
+            if fresh.any():
+                table = look.wrenches
+                forces = np.array([w[1] for w in table], dtype=np.float64)
+                moments = np.array([w[2] for w in table], dtype=np.float64)
+                platform = np.array([w[0] is WrenchFrame.PLATFORM for w in table])
+                idx = index[fresh]
+                force[fresh], moment[fresh], in_platform[fresh] = (forces[idx], moments[idx],
+                                                                   platform[idx])
+            expired = look.state == WRENCH_EXPIRED
+            wrench_stamps = np.zeros(n, dtype=np.int64)
+            if expired.any():
+                wrench_stamps[expired] = look.wrench_stamps[index[expired]]
+        if n:
+            self._wrenches.forget_before(int(times.min()))
         return WrenchBatch(force, moment, in_platform, expired, wrench_stamps, look.age_ns)
 
     @staticmethod
@@ -715,33 +730,35 @@ class DynamicsProcessor:
         cfg = self._config
         n = batch.times_ns.shape[0]
         bad: Dict[int, Rejection] = {r.index: r for r in batch.errors}
-        refused = np.zeros(n, dtype=bool)
-        refused[list(bad)] = True
-        q = batch.orientation.T
-        with np.errstate(all='ignore'):
-            task = task_from_platform(tuple(batch.position.T), tuple(q),
-                                      tuple(batch.velocity.T), tuple(batch.omega.T),
-                                      tuple(batch.acceleration.T), tuple(batch.omega_dot.T))
-        x, xd, xdd = (np.column_stack(a) for a in (task.x, task.xd, task.xdd))
+        task = task_rows_from_platform(batch.rows)  # (N, 17): one kernel call
+        x, xd, xdd = task[:, 0:5], task[:, 5:10], task[:, 10:15]
+        gamma_cmd, gamma_d_cmd = task[:, 15], task[:, 16]
         res = inverse_dynamics_batch(self._model, x, xd, xdd, wrenches.force, wrenches.moment,
                                      wrenches.in_platform)
         status = np.asarray(res.status)
         euler = _euler_singular(x[:, 4])
         with np.errstate(invalid='ignore'):
-            yaw = _yaw_disagrees(cfg, task.gamma_cmd, task.gamma_d_cmd, res.gamma,
-                                 res.gamma_d) & (status == 0) & ~euler
+            # where euler or status is set the yaw is not looked at (see the loop)
+            issue = (euler | (status != 0)
+                     | _yaw_disagrees(cfg, gamma_cmd, gamma_d_cmd, res.gamma, res.gamma_d))
         warnings: List[Notice] = []
-        for i in np.flatnonzero((euler | (status != 0) | yaw) & ~refused).tolist():
+        refused = None
+        if bad:
+            refused = np.zeros(n, dtype=bool)
+            refused[list(bad)] = True
+            issue &= ~refused
+        for i in np.flatnonzero(issue).tolist():
             names = _SAMPLE_FIELDS if joint is None else _point_fields(i, joint)
             if euler[i]:
-                bad[i] = Rejection('euler_singularity', _euler_text(names, q[:, i]), i)
+                bad[i] = Rejection('euler_singularity',
+                                   _euler_text(names, batch.orientation[i]), i)
                 continue
             row = _result_row(res, i)
             if status[i]:
                 bad[i] = Rejection(self._status_code(row.status), f'{names.state} x = '
                                    f'{_fmt(tuple(x[i]))}: {self._status_text(row)}', i)
                 continue
-            text = _yaw_text(names, cfg, float(task.gamma_cmd[i]), float(task.gamma_d_cmd[i]),
+            text = _yaw_text(names, cfg, float(gamma_cmd[i]), float(gamma_d_cmd[i]),
                              row.gamma, row.gamma_d)
             if cfg.strict_yaw:
                 bad[i] = Rejection('yaw_disagreement', text + ' (strict_yaw)', i)
@@ -749,18 +766,24 @@ class DynamicsProcessor:
                 self._counters.yaw_warnings += 1
                 warnings.append(self._warn('yaw_disagreement',
                                            text + ': the constrained values are used'))
-        expired = np.flatnonzero(wrenches.expired & ~refused)
-        if expired.size:
-            self._counters.wrench_expired += int(expired.size)
-            i = int(expired[0])
-            warnings.append(self._expired_notice(int(batch.times_ns[i]),
-                                                 int(wrenches.wrench_stamp_ns[i]),
-                                                 int(wrenches.age_ns[i])))
+        if wrenches.expired.any():
+            expired = np.flatnonzero(wrenches.expired if refused is None
+                                     else wrenches.expired & ~refused)
+            if expired.size:
+                self._counters.wrench_expired += int(expired.size)
+                i = int(expired[0])
+                warnings.append(self._expired_notice(int(batch.times_ns[i]),
+                                                     int(wrenches.wrench_stamp_ns[i]),
+                                                     int(wrenches.age_ns[i])))
         good = np.ones(n, dtype=bool)
-        good[list(bad)] = False
-        computed = np.flatnonzero(good)
-        if computed.size:
-            self._note_geometry(_result_row(res, int(computed[-1])))
+        if bad:
+            good[list(bad)] = False
+            computed = np.flatnonzero(good)
+            last = int(computed[-1]) if computed.size else -1
+        else:
+            last = n - 1
+        if last >= 0:
+            self._note_geometry(res.stroke_margin[last], res.cond[last])
         return BatchOutcome(batch.times_ns, x, res, good,
                             tuple(bad[i] for i in sorted(bad)), tuple(warnings))
 
@@ -787,7 +810,9 @@ class DynamicsProcessor:
             return self._reject(stamp, refused.code, refused.message)
         warnings: List[Notice] = []
         wrench = self._wrench_at(stamp, warnings)
-        _, res, rejection = self._compute(sample.pose[1], sample.twist[1], sample.accel[1],
+        pose, twist, accel = sample.pose[1], sample.twist[1], sample.accel[1]
+        _, res, rejection = self._compute((pose.position, pose.orientation, twist.linear,
+                                           twist.angular, accel.linear, accel.angular),
                                           wrench, _SAMPLE_FIELDS, warnings)
         if rejection is not None:
             return self._reject(stamp, rejection.code, rejection.message, res)
@@ -826,29 +851,29 @@ class DynamicsProcessor:
             f'more than wrench_timeout {self._config.wrench_timeout:g} s: zero wrench '
             'applied'))
 
-    def _compute(self, pose: PoseSample, twist: MotionSample, accel: MotionSample,
+    def _compute(self, motion: Tuple[Vec3, Quat, Vec3, Vec3, Vec3, Vec3],
                  wrench: Tuple[Any, Any, Any], names: _Fields, warnings: List[Notice]
                  ) -> Tuple[Optional[Tuple[float, ...]], Optional[DynamicsResult],
                             Optional[Rejection]]:
         """Project, compute and apply the rules to one sample (float path).
 
-        Returns (x, result, None) for a good sample (a yaw warning appended to
-        ``warnings`` in warn mode) or (x or None, result or None, rejection); x is the
-        task state the core saw.
+        ``motion`` is (position, orientation, velocity, omega, acceleration, omega_dot) of
+        the platform in the base frame. Returns (x, result, None) for a good sample (a yaw
+        warning appended to ``warnings`` in warn mode) or (x or None, result or None,
+        rejection); x is the task state the core saw.
         """
         cfg = self._config
         force, moment, frame = wrench
         try:
-            task = task_from_platform(pose.position, pose.orientation, twist.linear,
-                                      twist.angular, accel.linear, accel.angular)
+            task = task_from_platform(*motion)
             euler_singular = _euler_singular(task.x[4])
         except ZeroDivisionError:
             euler_singular = True
         if euler_singular:
             return None, None, Rejection('euler_singularity',
-                                         _euler_text(names, pose.orientation))
+                                         _euler_text(names, motion[1]))
         res = inverse_dynamics(self._model, task.x, task.xd, task.xdd, force, moment, frame)
-        self._note_geometry(res)
+        self._note_geometry(res.stroke_margin, res.cond)
         if res.status:
             return task.x, res, Rejection(self._status_code(res.status),
                                           f'{names.state} x = {_fmt(task.x)}: '
@@ -886,10 +911,10 @@ class DynamicsProcessor:
             return str(exc)
         return repr(res.status)
 
-    def _note_geometry(self, res: DynamicsResult) -> None:
-        margin = res.stroke_margin
+    def _note_geometry(self, margin: np.ndarray, cond: Any) -> None:
+        """Keep a computed sample's stroke margins (5,) and condition number for stats."""
         leg = int(margin.argmin())  # the first NaN, if any: then not finite below
-        smallest, cond = float(margin[leg]), float(res.cond)
+        smallest, cond = float(margin[leg]), float(cond)
         if math.isfinite(smallest) and math.isfinite(cond):
             c = self._counters
             c.last_condition_number = cond
