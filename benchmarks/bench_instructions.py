@@ -20,7 +20,8 @@ PYTHONHASHSEED=0, both set here), so use this to judge a change to the hot path:
     python3 benchmarks/bench_instructions.py [--samples 300]
 
 Each path runs twice in a child process, with 0 and with N samples after the same setup;
-the difference divided by N is the cost of one sample.
+the difference divided by N is the cost of one sample (of one 100-point chunk for the
+chunk paths, printed per point).
 """
 
 import argparse
@@ -31,13 +32,15 @@ import subprocess
 import sys
 import tempfile
 
-#: Child program: setup, then ``n`` calls of one path. argv: path name, n.
+#: Child program: setup, then ``n`` calls of one path. argv: path name, n, largest n.
 CHILD = r'''
 import sys
 import numpy as np
 from pm5dyn_ros import paper
-from pm5dyn_ros.core import inverse_dynamics, Model
-from pm5dyn_ros.messages import MessageTypes, task_messages, wrench_message
+from pm5dyn_ros.core import inverse_dynamics, inverse_dynamics_batch, Model
+from pm5dyn_ros.messages import (
+    MessageTypes, task_messages, task_trajectory_message, wrench_message,
+)
 from pm5dyn_ros.pipeline import DynamicsProcessor, PipelineConfig
 path, n = sys.argv[1], int(sys.argv[2])
 model = Model.default()
@@ -48,6 +51,21 @@ if path == 'core':
              load.moment) for i in range(305)]
     for i in range(n):
         inverse_dynamics(*rows[i])
+elif path == 'core100':
+    force, moment = np.tile(load.force, (100, 1)), np.tile(load.moment, (100, 1))
+    for i in range(n + 1):
+        inverse_dynamics_batch(model, x[:100], xd[:100], xdd[:100], force, moment)
+elif path in ('point', 'chunk'):
+    types = MessageTypes.from_rosbags()
+    size = 1 if path == 'point' else 100
+    tfs = np.arange(size) * 10**6
+    msgs = [task_trajectory_message(types, model, i * 10**8, 'base', 'platform', tfs,
+                                    x[i:i + size], xd[i:i + size], xdd[i:i + size])
+            for i in range(int(sys.argv[3]) + 1)]  # the same setup for every n
+    proc = DynamicsProcessor(model, PipelineConfig(wrench_timeout=1e6), types)
+    proc.add_wrench(wrench_message(types, 0, 'platform', load.force, load.moment))
+    for msg in msgs[:n + 1]:  # the first one warms up (lazy imports, caches) in both runs
+        proc.add_trajectory(msg)
 else:
     types = MessageTypes.from_rosbags()
     msgs = [(wrench_message(types, i * 10**6, 'platform', load.force, load.moment),)
@@ -62,7 +80,7 @@ else:
 '''
 
 
-def count(path: str, n: int, script: str) -> int:
+def count(path: str, n: int, script: str, most: int) -> int:
     """Return the instructions valgrind counts for the child running ``n`` samples."""
     env = dict(os.environ, OPENBLAS_NUM_THREADS='1', PYTHONHASHSEED='0')
     root = os.path.join(os.path.dirname(os.path.abspath(__file__)), '..')
@@ -70,7 +88,7 @@ def count(path: str, n: int, script: str) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         proc = subprocess.run(
             ['valgrind', '--tool=callgrind', f'--callgrind-out-file={tmp}/cg.out',
-             os.path.realpath(sys.executable), script, path, str(n)],
+             os.path.realpath(sys.executable), script, path, str(n), str(most)],
             env=env, capture_output=True, text=True, check=True)
     match = re.search(r'Collected : (\d+)', proc.stderr)
     if not match:
@@ -90,10 +108,16 @@ def main() -> int:
     with tempfile.NamedTemporaryFile('w', suffix='.py', delete=False) as f:
         f.write(CHILD)
     try:
-        for path, label in (('core', 'core inverse_dynamics, one sample'),
-                            ('pipeline', 'node path, messages in -> messages out')):
-            per_sample = (count(path, n, f.name) - count(path, 0, f.name)) / n
-            print(f'{label:42s} {per_sample / 1e3:8.1f} k instructions')
+        for path, label, points in (
+                ('core', 'core inverse_dynamics, one sample', 1),
+                ('pipeline', 'node path, messages in -> messages out', 1),
+                ('point', 'one-point desired_trajectory message', 1),
+                ('core100', 'core inverse_dynamics_batch(100), per point', 100),
+                ('chunk', '100-point desired_trajectory, per point', 100)):
+            runs = n if points == 1 else max(n // 30, 2)
+            cost = (count(path, runs, f.name, runs)
+                    - count(path, 0, f.name, runs)) / runs / points
+            print(f'{label:46s} {cost / 1e3:8.1f} k instructions')
     finally:
         os.unlink(f.name)
     return 0
