@@ -20,7 +20,9 @@ messages -- and prints p50/p99/max per sample, plus the core's ``inverse_dynamic
 for comparison. Then the desired_trajectory input: one-point MultiDOFJointTrajectory
 messages in -> JointTrajectory + constraint-torque trajectory out (p50/p99 per message,
 goal <= 100 us p99), and 100-point chunks (one batch call; us per point, goal <= 3),
-beside the core's ``inverse_dynamics_batch`` alone on the same 100 points.
+beside the core's ``inverse_dynamics_batch`` alone on the same 100 points; the
+difference of the p50s estimates the part outside the core (conversion, validation,
+projection, rules, output messages).
 Run: ``python3 benchmarks/bench_pipeline.py [samples]``. Not a test.
 """
 
@@ -110,6 +112,13 @@ def bench_trajectory(types: MessageTypes, model: Model, n: int) -> None:
         assert out.outputs is not None, out.rejections
     p99 = float(np.percentile(cost[100:], 99)) / 1e3
     print(f'{"one-point trajectory -> outputs":42s} {_percentiles(cost[100:])}')
+    core = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        start = time.perf_counter_ns()
+        inverse_dynamics(model, x[i], xd[i], xdd[i], load.force, load.moment)
+        core[i] = time.perf_counter_ns() - start
+    outside = (np.percentile(cost[100:], 50) - np.percentile(core[100:], 50)) / 1e3
+    print(f'{"  outside the core (p50 difference)":42s} p50 {outside:7.1f} us')
     chunks = max(n // CHUNK, 2)
     times = np.arange(CHUNK * chunks) / 1000.0
     x, xd, xdd = paper.circle_trajectory(times)
@@ -138,6 +147,8 @@ def bench_trajectory(types: MessageTypes, model: Model, n: int) -> None:
           f'min {cmin:7.2f} us/point   ({chunks} chunks)')
     print(f'{f"core inverse_dynamics_batch({CHUNK}) alone":42s} '
           f'p50 {np.percentile(core, 50):7.2f} us/point   min {core.min():7.2f} us/point')
+    print(f'{"  outside the core (p50 difference)":42s} '
+          f'p50 {c50 - np.percentile(core, 50):7.2f} us/point')
     for label, value, goal, unit in (('one-point p99', p99, GOAL_POINT_P99_US, 'us'),
                                      ('chunk p50', c50, GOAL_CHUNK_US_PER_POINT, 'us/point')):
         verdict = 'meets' if value <= goal else 'misses'

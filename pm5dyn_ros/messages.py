@@ -26,7 +26,8 @@ value. Output building (``OutputBuilder``) turns one ``DynamicsResult`` into the
 output messages; ``motion_messages`` / ``wrench_message`` build the input messages (used by
 the trajectory publisher and the offline trajectory tool). The desired_trajectory input
 (MultiDOFJointTrajectory) is read by ``trajectory_point_sample`` (one point, the same
-samples as the three topics) and ``trajectory_arrays`` (a chunk, as arrays), built by
+samples as the three topics; ``trajectory_point_values`` gives the same numbers as one
+tuple) and ``trajectory_arrays`` (a chunk, as arrays), built by
 ``trajectory_message`` / ``task_trajectory_message``; ``OutputBuilder.trajectory`` builds
 its two JointTrajectory outputs.
 """
@@ -39,6 +40,7 @@ from dataclasses import dataclass
 import itertools
 import math
 import operator
+import struct
 from typing import Any, Callable, Iterable, List, Optional, Sequence, Tuple
 
 import numpy as np
@@ -461,9 +463,10 @@ def trajectory_arrays(msg: Any, joint: int, quaternion_tolerance: float,
                       topic: str = TRAJECTORY_TOPIC) -> TrajectoryInput:
     """Convert every point of a MultiDOFJointTrajectory to arrays (see ``TrajectoryInput``).
 
-    The numbers are read in one pass and validated on the whole array; a point that fails
-    is converted again by ``trajectory_point_sample``, whose ``MessageError`` (the same as
-    a one-point message or a three-topic sample would get) goes into ``errors``. A point
+    The numbers are read in one pass (one ``struct`` conversion into the array) and
+    validated on the whole array; a point that fails is converted again by
+    ``trajectory_point_sample``, whose ``MessageError`` (the same as a one-point message or
+    a three-topic sample would get) goes into ``errors``. A point
     whose time_from_start is not later than the previous point's is an error too
     (``time_not_increasing``: a joint_trajectory_controller refuses such a trajectory).
     """
@@ -475,22 +478,28 @@ def trajectory_arrays(msg: Any, joint: int, quaternion_tolerance: float,
     nanosecs = list(map(_NANOSEC, durations))
     tfs = [sec * NS_PER_S + nanosec for sec, nanosec in zip(secs, nanosecs)]
     short: List[int] = []
+    values: List[float] = []  # row after row, STAND_IN_ROW's layout
+    extend = values.extend
     try:
-        rows = [_TRANSFORM_VALUES(pt.transforms[joint]) + _TWIST_VALUES(pt.velocities[joint])
-                + _TWIST_VALUES(pt.accelerations[joint]) for pt in points]
+        for pt in points:
+            extend(_TRANSFORM_VALUES(pt.transforms[joint]))
+            extend(_TWIST_VALUES(pt.velocities[joint]))
+            extend(_TWIST_VALUES(pt.accelerations[joint]))
     except IndexError:  # a point without an entry for the joint: mark it, read the rest
-        rows = []
+        values.clear()
         for i, pt in enumerate(points):
             try:
                 tr, vel, acc = (pt.transforms[joint], pt.velocities[joint],
                                 pt.accelerations[joint])
             except IndexError:
                 short.append(i)
-                rows.append(STAND_IN_ROW)
+                extend(STAND_IN_ROW)
                 continue
-            rows.append(_TRANSFORM_VALUES(tr) + _TWIST_VALUES(vel) + _TWIST_VALUES(acc))
-    data = np.fromiter(itertools.chain.from_iterable(rows), np.float64,
-                       n * len(STAND_IN_ROW)).reshape(n, len(STAND_IN_ROW))
+            extend(_TRANSFORM_VALUES(tr))
+            extend(_TWIST_VALUES(vel))
+            extend(_TWIST_VALUES(acc))
+    data = np.empty((n, len(STAND_IN_ROW)), dtype=np.float64)
+    struct.pack_into(f'{len(values)}d', data, 0, *values)  # one C-level conversion
     tfs_ns = np.array(tfs, dtype=np.int64)
     quat = data[:, 3:7]
     with np.errstate(invalid='ignore', over='ignore'):

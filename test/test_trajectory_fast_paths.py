@@ -29,8 +29,9 @@ from rosbags.typesys import get_typestore, Stores
 from pm5dyn_ros import paper
 from pm5dyn_ros.core import inverse_dynamics, inverse_dynamics_batch, Model
 from pm5dyn_ros.messages import (
-    MessageError, MessageTypes, OutputBuilder, stamp_to_ns, task_trajectory_message,
-    trajectory_point_sample, trajectory_point_values, wrench_message,
+    MessageError, MessageTypes, OutputBuilder, STAND_IN_ROW, stamp_to_ns,
+    task_trajectory_message, trajectory_arrays, trajectory_point_sample,
+    trajectory_point_values, wrench_message,
 )
 from pm5dyn_ros.pipeline import DynamicsProcessor, PipelineConfig
 
@@ -153,7 +154,23 @@ def test_keyword_only_point_classes_get_the_same_points():
             assert p.time_from_start is q.time_from_start
 
 
-# ----------------------------------------------------------------------- one-point reader
+# ----------------------------------------------------------------------- readers
+
+@pytest.mark.parametrize('short', [[0], [3], [1, 4]])
+def test_points_without_the_joint_leave_the_other_rows_as_read(short):
+    msg, tfs = _chunk(0.6 + np.arange(5) / 1000.0)
+    whole = trajectory_arrays(msg, 0, 1e-3)
+    for i in short:
+        msg.points[i].accelerations = []
+    chunk = trajectory_arrays(msg, 0, 1e-3)
+    assert [(i, e.field) for i, e in chunk.errors] == [
+        (i, f'desired_trajectory.points[{i}].accelerations') for i in short]
+    good = [i for i in range(5) if i not in short]
+    np.testing.assert_array_equal(chunk.rows[good], whole.rows[good])
+    np.testing.assert_array_equal(chunk.rows[short], np.tile(STAND_IN_ROW, (len(short), 1)))
+    np.testing.assert_array_equal(chunk.time_from_start_ns, tfs)
+    assert [d is p.time_from_start for d, p in zip(chunk.durations, msg.points)] == [True] * 5
+
 
 def _one_point():
     msg, _ = _chunk([0.25])
