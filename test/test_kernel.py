@@ -184,7 +184,8 @@ def test_parameter_layout_matches_the_model() -> None:
     assert packed[start['stroke_max']:start['stroke_max'] + 5] == model.stroke_max
     assert packed[start['upu_base_cross.inertia.xx']] == model.upu_base_cross.inertia[0]
     assert packed[start['has_drive_terms']] == 0.0
-    assert packed[-6:-1] == model.reflected_mass
+    assert packed[-7:-2] == model.reflected_mass
+    assert packed[-1] == model.max_condition_number
     widths = [w for _, _, w in kernel.OUTPUT_LAYOUT]
     starts = [s for _, s, _ in kernel.OUTPUT_LAYOUT]
     assert starts == list(np.cumsum([0] + widths[:-1])) and sum(widths) == kernel.OUTPUT_WIDTH
@@ -195,11 +196,11 @@ def test_kernel_rejects_wrong_buffer_sizes() -> None:
     """Wrong sizes raise ValueError naming what was expected, never write out of bounds."""
     params = Model.default().kernel_parameters
     good_in = np.zeros((2, kernel.INPUT_WIDTH))
-    with pytest.raises(ValueError, match='model parameters: need 100 doubles'):
+    with pytest.raises(ValueError, match=f'model parameters: need {kernel.PARAMETER_COUNT} doubles'):
         kernel.COMPILED.solve(params[:-8], good_in, np.empty((2, kernel.OUTPUT_WIDTH)))
     with pytest.raises(ValueError, match='inputs: need a multiple of 22 doubles'):
         kernel.COMPILED.solve(params, np.zeros(23), np.empty(kernel.OUTPUT_WIDTH))
-    with pytest.raises(ValueError, match='out: need 86 doubles for 2 samples'):
+    with pytest.raises(ValueError, match=f'out: need {2 * kernel.OUTPUT_WIDTH} doubles for 2 samples'):
         kernel.COMPILED.solve(params, good_in, np.empty(kernel.OUTPUT_WIDTH))
     with pytest.raises(TypeError):
         kernel.COMPILED.solve(params, good_in, b'\0' * 8 * 2 * kernel.OUTPUT_WIDTH)

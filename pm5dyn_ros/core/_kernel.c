@@ -26,9 +26,10 @@
  * The model arrives packed as doubles (layout: pm5dyn_ros/core/kernel.py,
  * PARAMETER_LAYOUT, mirrored by the enum below), a sample as 22 doubles
  * (x[5], xd[5], xdd[5], force[3], moment[3], 1 if the wrench is in the platform
- * frame else 0), and the results leave as 43 doubles (kernel.py, OUTPUT_LAYOUT).
+ * frame else 0), and the results leave as 44 doubles (kernel.py, OUTPUT_LAYOUT),
+ * the Status flags included.
  * ``project`` transcribes kinematics.task_from_platform (19 doubles in, 17 out).
- * Status flags and NaN-masking stay in Python (dynamics.py) for both paths.
+ * NaN-masking of invalid samples stays in Python (dynamics.py) for both paths.
  * Plain C99 and the CPython buffer protocol: no numpy headers.
  */
 
@@ -44,13 +45,14 @@ enum {
   P_UPU_CYL_MASS = 66, P_UPU_CYL_COM = 67, P_UPU_PIS_MASS = 68, P_UPU_PIS_COM = 69,
   P_UPU_ROD_INERTIA = 70, P_UPU_CROSS_MASS = 76, P_UPU_CROSS_INERTIA = 77,
   P_VISCOUS = 83, P_COULOMB = 88, P_COULOMB_VEL = 93, P_REFLECTED = 94,
-  P_HAS_DRIVE = 99, P_COUNT = 100
+  P_HAS_DRIVE = 99, P_MAX_COND = 100, P_COUNT = 101
 };
 
 enum {
   O_F = 0, O_F_RIGID = 5, O_TAU_C_VEC = 10, O_UPU_MOMENT = 13, O_L = 16, O_LD = 21,
   O_LDD = 26, O_MARGIN = 31, O_TAU_C = 36, O_GAMMA = 37, O_GAMMA_D = 38,
-  O_GAMMA_DD = 39, O_COND = 40, O_SOLVABLE = 41, O_FINITE = 42, O_COUNT = 43
+  O_GAMMA_DD = 39, O_COND = 40, O_SOLVABLE = 41, O_FINITE = 42,
+  O_STATUS = 43, O_COUNT = 44
 };
 
 enum { IN_COUNT = 22, MOTION_COUNT = 19, TASK_COUNT = 17 };
@@ -463,6 +465,38 @@ static void project_sample(const double *in, double *out) {
   for (int i = 0; i < TASK_COUNT; ++i) out[i] = x[i];
 }
 
+/* dynamics.Status flags */
+enum { S_INVALID_INPUT = 1, S_CONSTRAINT_UNSOLVABLE = 2, S_STROKE_LIMIT = 4, S_SINGULAR = 8,
+       S_NON_FINITE_OUTPUT = 16 };
+
+/* dynamics._status of one result row (the smallest margin is NaN if any margin is). */
+static int status_code(const double *P, const double *out) {
+  if (out[O_SOLVABLE] == 0.0) return S_CONSTRAINT_UNSOLVABLE;
+  double worst = out[O_MARGIN];
+  for (int k = 1; k < NUM_LEGS; ++k) {
+    double m = out[O_MARGIN + k];
+    if (isnan(m) || m < worst) worst = m;
+    if (isnan(worst)) break;
+  }
+  return (worst < 0.0 ? S_STROKE_LIMIT : 0) | (out[O_COND] > P[P_MAX_COND] ? S_SINGULAR : 0)
+         | (out[O_FINITE] != 0.0 ? 0 : S_NON_FINITE_OUTPUT);
+}
+
+/* One sample with its status; a non-finite input gives NaN outputs and INVALID_INPUT
+ * (as dynamics.inverse_dynamics_batch's stand-in and masking). */
+static void solve_checked(const double *P, const double *in, double *out) {
+  int finite = 1;
+  for (int i = 0; i < IN_COUNT - 1; ++i) finite &= isfinite(in[i]) != 0;
+  if (!finite) {
+    for (int k = 0; k < O_COUNT; ++k) out[k] = NAN;
+    out[O_SOLVABLE] = out[O_FINITE] = 0.0;
+    out[O_STATUS] = S_INVALID_INPUT;
+    return;
+  }
+  solve_sample(P, in, out);
+  out[O_STATUS] = status_code(P, out);
+}
+
 /* Release the GIL for batches above this size: the loop touches no Python object. */
 #define GIL_RELEASE_SAMPLES 64
 
@@ -497,10 +531,10 @@ static PyObject *kernel_solve(PyObject *self, PyObject *args) {
   double *o = (double *)out.buf;
   if (n > GIL_RELEASE_SAMPLES) {
     Py_BEGIN_ALLOW_THREADS
-    for (Py_ssize_t i = 0; i < n; ++i) solve_sample(P, in + i * IN_COUNT, o + i * O_COUNT);
+    for (Py_ssize_t i = 0; i < n; ++i) solve_checked(P, in + i * IN_COUNT, o + i * O_COUNT);
     Py_END_ALLOW_THREADS
   } else {
-    for (Py_ssize_t i = 0; i < n; ++i) solve_sample(P, in + i * IN_COUNT, o + i * O_COUNT);
+    for (Py_ssize_t i = 0; i < n; ++i) solve_checked(P, in + i * IN_COUNT, o + i * O_COUNT);
   }
   Py_INCREF(Py_None);
   result = Py_None;

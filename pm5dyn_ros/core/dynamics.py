@@ -170,7 +170,10 @@ def inverse_dynamics(model: Model, x: Sequence[float], xd: Sequence[float],
     items = _row_items(out)
     checked = items[:kernel.CHECKED_COLUMNS] + [out.gamma_dd]
     # A finite sum proves every output finite (the cheap test); else check one by one.
-    items.append(math.isfinite(sum(checked)) or all(map(math.isfinite, checked)))
+    finite = math.isfinite(sum(checked)) or all(map(math.isfinite, checked))
+    margins = out.stroke_margin
+    worst = math.nan if any(m != m for m in margins) else min(margins)
+    items += [finite, _status(model, out.solvable, worst, out.cond, finite)]
     row[:] = items
     return _package_single(model, row)
 
@@ -197,28 +200,19 @@ def inverse_dynamics_batch(model: Model, x: np.ndarray, xd: np.ndarray, xdd: np.
         if frame.shape != (n,) or frame.dtype != bool:
             raise ValueError(f'frame must be a WrenchFrame or a bool array of shape ({n},), '
                              f'got {frame.dtype} {frame.shape}')
-    # One (N, INPUT_WIDTH) array holds every input: the kernel's layout, and one
-    # finiteness test for all of them.
-    inputs = np.zeros((n, kernel.INPUT_WIDTH))
+    # One (N, INPUT_WIDTH) array holds every input, in the kernel's layout.
+    inputs = np.empty((n, kernel.INPUT_WIDTH))
     inputs[:, 0:5], inputs[:, 5:10], inputs[:, 10:15] = x, xd, xdd
-    if force is not None:
-        inputs[:, 15:18] = _as_batch(force, 3, 'force', n)
-    if moment is not None:
-        inputs[:, 18:21] = _as_batch(moment, 3, 'moment', n)
+    inputs[:, 15:18] = 0.0 if force is None else _as_batch(force, 3, 'force', n)
+    inputs[:, 18:21] = 0.0 if moment is None else _as_batch(moment, 3, 'moment', n)
     inputs[:, 21] = (frame is WrenchFrame.PLATFORM if isinstance(frame, WrenchFrame)
                      else frame)
-    bad_input = ~np.isfinite(inputs).all(axis=1)
-    if bad_input.any():  # compute the rest on a harmless stand-in, then flag
-        inputs[bad_input, 0:21] = (*model.home_pose, *(0.0,) * 16)
     rows = np.empty((n, kernel.OUTPUT_WIDTH))
     with np.errstate(all='ignore'):
         for start in range(0, n, BATCH_CHUNK):
             part = slice(start, start + BATCH_CHUNK)
             rows[part] = _solve_rows(model, inputs[part])
-    res = _package_rows(model, rows)
-    if bad_input.any():
-        res = _mask_invalid(res, np.where(bad_input, int(Status.INVALID_INPUT), res.status))
-    return res
+    return _package_rows(model, rows)
 
 
 def _as_batch(a: np.ndarray, width: int, name: str, n: Optional[int] = None) -> np.ndarray:
@@ -550,23 +544,37 @@ def _inv_each(mats: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
 
 
 def _solve_rows(model: Model, inputs: np.ndarray) -> np.ndarray:
-    """Return the (N, OUTPUT_WIDTH) result rows of N finite (N, INPUT_WIDTH) inputs."""
+    """Return the (N, OUTPUT_WIDTH) result rows of N (N, INPUT_WIDTH) inputs.
+
+    A sample with a non-finite input gets the INVALID_INPUT status (its outputs are then
+    masked): the kernel checks each row, the Python code computes such rows on a
+    harmless stand-in (the home pose at rest) and flags them.
+    """
     if kernel.COMPILED is not None:
         return kernel.solve(model.kernel_parameters, inputs)
+    bad_input = ~np.isfinite(inputs).all(axis=1)
+    if bad_input.any():
+        inputs = inputs.copy()
+        inputs[bad_input, 0:21] = (*model.home_pose, *(0.0,) * 16)
     cols = list(np.ascontiguousarray(inputs.T))
     frame = inputs[:, 21] != 0.0
     out = _solve(model, cols[0:5], cols[5:10], cols[10:15], cols[15:18], cols[18:21],
                  WrenchFrame.PLATFORM if frame.all() else
                  WrenchFrame.BASE if not frame.any() else frame)
-    items = np.broadcast_arrays(*_row_items(out), np.empty(inputs.shape[0]))
-    rows = np.stack(items, axis=-1)
-    rows[:, -1] = (np.isfinite(rows[:, :kernel.CHECKED_COLUMNS]).all(axis=1)
-                   & np.isfinite(rows[:, kernel.COLUMN['gamma_dd']]))
+    col = kernel.COLUMN
+    n = inputs.shape[0]
+    rows = np.stack(np.broadcast_arrays(*_row_items(out), np.empty(n), np.empty(n)), axis=-1)
+    finite = (np.isfinite(rows[:, :kernel.CHECKED_COLUMNS]).all(axis=1)
+              & np.isfinite(rows[:, col['gamma_dd']]))
+    rows[:, col['finite']] = finite
+    rows[:, col['status']] = np.where(
+        bad_input, int(Status.INVALID_INPUT),
+        _status(model, out.solvable, rows[:, 31:36].min(axis=1), rows[:, col['cond']], finite))
     return rows
 
 
 def _row_items(out: _Outputs) -> List[Scalar]:
-    """Return the outputs in ``kernel.OUTPUT_LAYOUT`` order, all but ``finite``."""
+    """Return the outputs in ``kernel.OUTPUT_LAYOUT`` order, but ``finite`` and ``status``."""
     return [*out.f, *out.f_rigid, *out.tau_c_vec, *out.upu_moment, *out.l, *out.ld,
             *out.ldd, *out.stroke_margin, out.tau_c, out.gamma, out.gamma_d, out.gamma_dd,
             out.cond, out.solvable]
@@ -594,8 +602,7 @@ def _status(model: Model, solvable: Scalar, worst_margin: Scalar, cond: Scalar,
 def _package_single(model: Model, row: np.ndarray) -> DynamicsResult:
     """Turn one result row into a DynamicsResult (array fields are views of ``row``)."""
     v = row.tolist()
-    code = _status(model, v[41] != 0.0, min(v[31:36]), v[40], v[42] != 0.0)
-    status = Status.OK if code == 0 else Status(code)
+    status = Status.OK if v[43] == 0.0 else Status(int(v[43]))
     res = DynamicsResult(
         f=row[0:5], f_rigid=row[5:10], tau_c=v[36], tau_c_vec=row[10:13],
         upu_moment=row[13:16], gamma=v[37], gamma_d=v[38], gamma_dd=v[39], l=row[16:21],
@@ -605,14 +612,10 @@ def _package_single(model: Model, row: np.ndarray) -> DynamicsResult:
 
 def _package_rows(model: Model, rows: np.ndarray) -> DynamicsResult:
     """Turn (N, OUTPUT_WIDTH) rows into a DynamicsResult with per-sample Status flags."""
-    col = kernel.COLUMN
-    status = np.asarray(_status(model, rows[:, col['solvable']] != 0.0,
-                                rows[:, 31:36].min(axis=1),
-                                rows[:, col['cond']], rows[:, col['finite']] != 0.0),
-                        dtype=np.int64)
+    status = rows[:, kernel.COLUMN['status']].astype(np.int64)
     fields = {name: rows[:, start] if width == 1 else rows[:, start:start + width]
               for name, start, width in kernel.OUTPUT_LAYOUT
-              if name not in ('solvable', 'finite')}
+              if name not in ('solvable', 'finite', 'status')}
     res = DynamicsResult(**fields, status=status)
     return _mask_invalid(res, status) if status.any() else res
 

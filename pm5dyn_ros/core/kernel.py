@@ -15,9 +15,9 @@
 
 ``_kernel.c`` is a transcription of ``kinematics`` and ``dynamics._solve`` into C, built
 as an optional extension by ``setup.py``. Both implementations write one sample's results
-as one row of ``OUTPUT_WIDTH`` doubles laid out by ``OUTPUT_LAYOUT``, so the status flags
-and NaN-masking in ``dynamics`` are shared. The environment variable ``PM5DYN_KERNEL``
-chooses: ``auto`` (default: compiled when built, else Python), ``python`` (the Python
+as one row of ``OUTPUT_WIDTH`` doubles laid out by ``OUTPUT_LAYOUT``, status flags
+included, so the packaging and NaN-masking in ``dynamics`` are shared. The environment
+variable ``PM5DYN_KERNEL`` chooses: ``auto`` (default: compiled when built, else Python), ``python`` (the Python
 reference implementation), ``compiled`` (the kernel, and an ImportError if it was not
 built). It is read once, at import.
 """
@@ -46,6 +46,7 @@ PARAMETER_LAYOUT: Tuple[Tuple[str, int], ...] = (
     ('upu_rod_inertia', 6), ('upu_platform_cross.mass', 1),
     ('upu_platform_cross.inertia', 6), ('viscous', 5), ('coulomb', 5),
     ('coulomb_velocity', 1), ('reflected_mass', 5), ('has_drive_terms', 1),
+    ('max_condition_number', 1),
 )
 PARAMETER_COUNT = sum(size for _, size in PARAMETER_LAYOUT)
 
@@ -54,15 +55,16 @@ PARAMETER_COUNT = sum(size for _, size in PARAMETER_LAYOUT)
 INPUT_WIDTH = 22
 
 #: One sample's results: (name, first column, width); the ``DynamicsResult`` fields plus
-#: ``solvable`` (1.0 where the UPU constraint and chain are regular) and ``finite``
-#: (1.0 where every force, torque, leg and margin output and gamma_dd are finite).
+#: ``solvable`` (1.0 where the UPU constraint and chain are regular), ``finite`` (1.0
+#: where every force, torque, leg and margin output and gamma_dd are finite) and
+#: ``status`` (the ``dynamics.Status`` flags).
 OUTPUT_LAYOUT: Tuple[Tuple[str, int, int], ...] = (
     ('f', 0, 5), ('f_rigid', 5, 5), ('tau_c_vec', 10, 3), ('upu_moment', 13, 3),
     ('l', 16, 5), ('ld', 21, 5), ('ldd', 26, 5), ('stroke_margin', 31, 5),
     ('tau_c', 36, 1), ('gamma', 37, 1), ('gamma_d', 38, 1), ('gamma_dd', 39, 1),
-    ('cond', 40, 1), ('solvable', 41, 1), ('finite', 42, 1),
+    ('cond', 40, 1), ('solvable', 41, 1), ('finite', 42, 1), ('status', 43, 1),
 )
-OUTPUT_WIDTH = 43
+OUTPUT_WIDTH = 44
 #: Columns the ``finite`` flag covers: f .. stroke_margin, and gamma_dd.
 CHECKED_COLUMNS = 36
 COLUMN: Dict[str, int] = {name: start for name, start, _ in OUTPUT_LAYOUT}
