@@ -196,11 +196,13 @@ def test_kernel_rejects_wrong_buffer_sizes() -> None:
     """Wrong sizes raise ValueError naming what was expected, never write out of bounds."""
     params = Model.default().kernel_parameters
     good_in = np.zeros((2, kernel.INPUT_WIDTH))
-    with pytest.raises(ValueError, match=f'model parameters: need {kernel.PARAMETER_COUNT} doubles'):
+    need = kernel.PARAMETER_COUNT
+    with pytest.raises(ValueError, match=f'model parameters: need {need} doubles'):
         kernel.COMPILED.solve(params[:-8], good_in, np.empty((2, kernel.OUTPUT_WIDTH)))
     with pytest.raises(ValueError, match='inputs: need a multiple of 22 doubles'):
         kernel.COMPILED.solve(params, np.zeros(23), np.empty(kernel.OUTPUT_WIDTH))
-    with pytest.raises(ValueError, match=f'out: need {2 * kernel.OUTPUT_WIDTH} doubles for 2 samples'):
+    need = 2 * kernel.OUTPUT_WIDTH
+    with pytest.raises(ValueError, match=f'out: need {need} doubles for 2 samples'):
         kernel.COMPILED.solve(params, good_in, np.empty(kernel.OUTPUT_WIDTH))
     with pytest.raises(TypeError):
         kernel.COMPILED.solve(params, good_in, b'\0' * 8 * 2 * kernel.OUTPUT_WIDTH)

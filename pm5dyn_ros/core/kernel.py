@@ -17,9 +17,9 @@
 as an optional extension by ``setup.py``. Both implementations write one sample's results
 as one row of ``OUTPUT_WIDTH`` doubles laid out by ``OUTPUT_LAYOUT``, status flags
 included, so the packaging and NaN-masking in ``dynamics`` are shared. The environment
-variable ``PM5DYN_KERNEL`` chooses: ``auto`` (default: compiled when built, else Python), ``python`` (the Python
-reference implementation), ``compiled`` (the kernel, and an ImportError if it was not
-built). It is read once, at import.
+variable ``PM5DYN_KERNEL`` chooses: ``auto`` (default: compiled when built, else
+Python), ``python`` (the Python reference implementation), ``compiled`` (the kernel, and
+an ImportError if it was not built). It is read once, at import.
 """
 
 from __future__ import annotations
