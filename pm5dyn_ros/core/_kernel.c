@@ -509,24 +509,33 @@ static int get_params(Py_buffer *buf) {
   return 0;
 }
 
+/* Return the number of rows of ``in`` (in_width doubles each) after checking that
+ * ``out`` holds out_width doubles per row; -1 with a ValueError otherwise. */
+static Py_ssize_t row_count(const Py_buffer *in, int in_width, const Py_buffer *out,
+                            int out_width, const char *name, const char *rows) {
+  Py_ssize_t row_in = in_width * (Py_ssize_t)sizeof(double);
+  if (in->len % row_in != 0) {
+    PyErr_Format(PyExc_ValueError, "%s: need a multiple of %d doubles, got %zd bytes", name,
+                 in_width, in->len);
+    return -1;
+  }
+  Py_ssize_t n = in->len / row_in;
+  if (out->len != n * out_width * (Py_ssize_t)sizeof(double)) {
+    PyErr_Format(PyExc_ValueError, "out: need %zd doubles for %zd %s, got %zd bytes",
+                 n * out_width, n, rows, out->len);
+    return -1;
+  }
+  return n;
+}
+
 static PyObject *kernel_solve(PyObject *self, PyObject *args) {
   Py_buffer params, inputs, out;
   (void)self;
   if (!PyArg_ParseTuple(args, "y*y*w*", &params, &inputs, &out)) return NULL;
   PyObject *result = NULL;
-  Py_ssize_t row_in = IN_COUNT * sizeof(double), row_out = O_COUNT * sizeof(double);
   if (get_params(&params) < 0) goto done;
-  if (inputs.len % row_in != 0) {
-    PyErr_Format(PyExc_ValueError, "inputs: need a multiple of %d doubles, got %zd bytes",
-                 IN_COUNT, inputs.len);
-    goto done;
-  }
-  Py_ssize_t n = inputs.len / row_in;
-  if (out.len != n * row_out) {
-    PyErr_Format(PyExc_ValueError, "out: need %zd doubles for %zd samples, got %zd bytes",
-                 n * O_COUNT, n, out.len);
-    goto done;
-  }
+  Py_ssize_t n = row_count(&inputs, IN_COUNT, &out, O_COUNT, "inputs", "samples");
+  if (n < 0) goto done;
   const double *P = (const double *)params.buf, *in = (const double *)inputs.buf;
   double *o = (double *)out.buf;
   if (n > GIL_RELEASE_SAMPLES) {
@@ -550,18 +559,8 @@ static PyObject *kernel_project(PyObject *self, PyObject *args) {
   (void)self;
   if (!PyArg_ParseTuple(args, "y*w*", &inputs, &out)) return NULL;
   PyObject *result = NULL;
-  Py_ssize_t row_in = MOTION_COUNT * sizeof(double), row_out = TASK_COUNT * sizeof(double);
-  if (inputs.len % row_in != 0) {
-    PyErr_Format(PyExc_ValueError, "motions: need a multiple of %d doubles, got %zd bytes",
-                 MOTION_COUNT, inputs.len);
-    goto done;
-  }
-  Py_ssize_t n = inputs.len / row_in;
-  if (out.len != n * row_out) {
-    PyErr_Format(PyExc_ValueError, "out: need %zd doubles for %zd motions, got %zd bytes",
-                 n * TASK_COUNT, n, out.len);
-    goto done;
-  }
+  Py_ssize_t n = row_count(&inputs, MOTION_COUNT, &out, TASK_COUNT, "motions", "motions");
+  if (n < 0) goto done;
   const double *in = (const double *)inputs.buf;
   double *o = (double *)out.buf;
   for (Py_ssize_t i = 0; i < n; ++i) project_sample(in + i * MOTION_COUNT, o + i * TASK_COUNT);
