@@ -31,6 +31,7 @@ from dataclasses import dataclass
 import math
 from typing import List, Optional, Tuple
 
+from pm5dyn_ros.core import kernel
 from pm5dyn_ros.pipeline import ProcessorStats
 
 OK, WARN, ERROR = 0, 1, 2
@@ -102,6 +103,7 @@ class DiagnosticsReporter:
     def _values(stats: ProcessorStats) -> Tuple[Tuple[str, str], ...]:
         values: List[Tuple[str, str]] = [
             ('samples_computed', str(stats.computed)),
+            ('dynamics_implementation', kernel.backend()),
             ('samples_dropped_incomplete', str(stats.dropped_incomplete)),
             ('samples_rejected', str(sum(stats.rejected.values()))),
         ]

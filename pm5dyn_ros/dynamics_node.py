@@ -35,7 +35,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from pm5dyn_ros.core import Model, ModelError, PARAMETERS
+from pm5dyn_ros.core import kernel, Model, ModelError, PARAMETERS
 from pm5dyn_ros.diagnostics import DiagnosticsReporter
 from pm5dyn_ros.messages import diagnostic_array, MessageTypes
 from pm5dyn_ros.pipeline import (
@@ -148,7 +148,12 @@ class DynamicsNode(Node):
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.get_logger().info(
             f'ready: model with platform mass {model.platform.mass:g} kg, frames '
-            f'{config.base_frame!r}/{config.platform_frame!r}, QoS reliable depth {depth}')
+            f'{config.base_frame!r}/{config.platform_frame!r}, QoS reliable depth {depth}, '
+            f'dynamics: {kernel.backend()}')
+        if kernel.backend() == 'python':
+            self.get_logger().warning(
+                'the compiled dynamics kernel is not built: the Python implementation runs, '
+                'about 10x slower per sample (install a C compiler and rebuild)')
 
     @property
     def processor(self) -> DynamicsProcessor:

@@ -22,7 +22,7 @@ from rosbags.typesys import get_typestore, Stores
 
 from pm5dyn_ros import paper
 from pm5dyn_ros.core import inverse_dynamics, inverse_dynamics_batch, Model, ModelError
-from pm5dyn_ros.core import WrenchFrame
+from pm5dyn_ros.core import kernel, WrenchFrame
 from pm5dyn_ros.core.kinematics import platform_motion
 from pm5dyn_ros.diagnostics import DiagnosticsReporter, ERROR, OK, WARN
 from pm5dyn_ros.messages import (
@@ -390,6 +390,7 @@ def test_diagnostics_levels_and_content():
     values = dict(rep.values)
     assert rep.level == OK and rep.message == '3 samples computed'
     assert values['samples_computed'] == '3'
+    assert values['dynamics_implementation'] == kernel.backend()
     assert float(values['compute_time_p50_us']) > 0.0
     assert float(values['compute_time_p99_us']) >= float(values['compute_time_p50_us'])
     assert float(values['last_condition_number']) > 1.0
