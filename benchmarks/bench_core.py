@@ -33,7 +33,7 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), '..'
 
 import reference_dynamics as rd  # noqa: E402
 
-from pm5dyn_ros.core import inverse_dynamics, inverse_dynamics_batch, Model  # noqa: E402
+from pm5dyn_ros.core import inverse_dynamics, inverse_dynamics_batch, kernel, Model  # noqa: E402
 
 CONFIG = os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', 'config',
                       'pm5dyn.yaml')
@@ -94,7 +94,8 @@ def main() -> None:
         return f'{np.percentile(t, q) * 1e6:10.1f}'
 
     print(f'pm5dyn_ros core benchmark: Python {platform.python_version()}, numpy '
-          f'{np.__version__}, {os.cpu_count()} cores, {platform.processor() or "cpu"}')
+          f'{np.__version__}, {os.cpu_count()} cores, {platform.processor() or "cpu"}, '
+          f'dynamics: {kernel.backend()} (PM5DYN_KERNEL=python for the Python one)')
     print(f'{"":34s}{"p50 us":>10s}{"p99 us":>10s}{"samples/s":>14s}')
     print(f'{"core, one sample (hot path)":34s}{us(t_single, 50)}{us(t_single, 99)}'
           f'{1.0 / np.median(t_single):14,.0f}')
