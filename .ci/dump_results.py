@@ -11,7 +11,8 @@
 # WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
 # See the License for the specific language governing permissions and
 # limitations under the License.
-"""Dump the core's results on fixed states, or compare two dumps (numpy versions agree)."""
+"""Dump the core's results on fixed states, or compare two dumps (numpy versions, kernel
+against the Python implementation)."""
 
 import argparse
 import sys
@@ -67,7 +68,7 @@ def compare(a_path: str, b_path: str) -> int:
         if err > 1e-11:
             print(f'FAIL {key}: relative difference {err:.3g}')
             return 1
-    print(f'numpy versions agree: worst relative difference {worst:.3g} over {len(a.files)} '
+    print(f'results agree: worst relative difference {worst:.3g} over {len(a.files)} '
           'arrays')
     return 0
 
