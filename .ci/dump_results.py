@@ -11,8 +11,10 @@
 # WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
 # See the License for the specific language governing permissions and
 # limitations under the License.
-"""Dump the core's results on fixed states, or compare two dumps (numpy versions, kernel
-against the Python implementation)."""
+"""Dump the core's results on fixed states, or compare two dumps.
+
+CI compares numpy versions, and the kernel against the Python implementation.
+"""
 
 import argparse
 import sys
