@@ -11,7 +11,7 @@
 # WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
 # See the License for the specific language governing permissions and
 # limitations under the License.
-"""The dynamics core: model, kinematics and inverse dynamics (numpy only, no ROS)."""
+"""The dynamics core: model, kinematics, inverse dynamics (numpy, optional C kernel; no ROS)."""
 
 from pm5dyn_ros.core.dynamics import (
     DynamicsResult, inverse_dynamics, inverse_dynamics_batch, Status, WrenchFrame,

@@ -20,8 +20,9 @@ admissible platform twist t = T xd the virtual power vanishes (eq. 49):
 sum_k f_k ldot_k + W . t = 0, so J_x^T f = -T^T W (eq. 50). The UPU constraint torque then
 follows from the platform's own equilibrium (spec 6).
 
-``inverse_dynamics`` (one sample, floats) and ``inverse_dynamics_batch`` (N samples, numpy
-arrays) run the same code, ``_solve``.
+``inverse_dynamics`` (one sample) and ``inverse_dynamics_batch`` (N samples) run the compiled
+kernel when it is built (``kernel``; ``_kernel.c`` transcribes ``_solve``), else ``_solve``
+on Python floats or numpy arrays; both give the same result rows (``kernel.OUTPUT_LAYOUT``).
 """
 
 from __future__ import annotations
