@@ -21,7 +21,7 @@ import sys
 
 import numpy as np
 
-from pm5dyn_ros.core import inverse_dynamics, inverse_dynamics_batch, Model
+from pm5dyn_ros.core import default_model, inverse_dynamics, inverse_dynamics_batch
 from pm5dyn_ros.paper import circle_trajectory, LOAD_CASES
 
 FIELDS = ('f', 'tau_c', 'upu_moment', 'gamma', 'gamma_d', 'gamma_dd', 'l', 'ld', 'ldd',
@@ -36,7 +36,7 @@ def dump(path: str) -> None:
                          rng.uniform(0.85, 1.2, n), rng.uniform(-0.35, 0.35, (n, 2))])
     xd, xdd = rng.normal(0, 0.4, (n, 5)), rng.normal(0, 3.0, (n, 5))
     force, moment = rng.normal(0, 300, (n, 3)), rng.normal(0, 60, (n, 3))
-    model = Model.default()
+    model = default_model()
     out = {}
     res = inverse_dynamics_batch(model, x, xd, xdd, force, moment)
     out.update({f'batch_{k}': np.asarray(getattr(res, k), dtype=float) for k in FIELDS})

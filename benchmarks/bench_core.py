@@ -33,7 +33,11 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), '..'
 
 import reference_dynamics as rd  # noqa: E402
 
-from pm5dyn_ros.core import inverse_dynamics, inverse_dynamics_batch, kernel, Model  # noqa: E402
+from pm5dyn_ros.core import (  # noqa: E402
+
+    default_model, inverse_dynamics, inverse_dynamics_batch, kernel
+
+)
 
 CONFIG = os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', 'config',
                       'pm5dyn.yaml')
@@ -72,7 +76,7 @@ def main() -> None:
     parser.add_argument('--batch', type=int, default=100000, help='batch size N')
     parser.add_argument('--reference-samples', type=int, default=200)
     args = parser.parse_args()
-    model = Model.default()
+    model = default_model()
     x, xd, xdd, force, moment = states(args.samples)
     rows = [(model, x[i].tolist(), xd[i].tolist(), xdd[i].tolist(), force[i].tolist(),
              moment[i].tolist()) for i in range(args.samples)]

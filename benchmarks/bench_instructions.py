@@ -43,7 +43,7 @@ from pm5dyn_ros.messages import (
 )
 from pm5dyn_ros.pipeline import DynamicsProcessor, PipelineConfig
 path, n = sys.argv[1], int(sys.argv[2])
-model = Model.default()
+model = default_model()
 x, xd, xdd = paper.circle_trajectory(np.arange(305) / 1000.0)
 load = paper.LOAD_CASES['b']
 if path == 'core':

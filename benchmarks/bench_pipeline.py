@@ -32,7 +32,7 @@ import time
 import numpy as np
 
 from pm5dyn_ros import paper
-from pm5dyn_ros.core import inverse_dynamics, inverse_dynamics_batch, Model
+from pm5dyn_ros.core import default_model, inverse_dynamics, inverse_dynamics_batch, Model
 from pm5dyn_ros.messages import (
     MessageTypes, task_messages, task_trajectory_message, wrench_message,
 )
@@ -53,7 +53,7 @@ def _percentiles(ns: np.ndarray) -> str:
 def main(n: int = 5000) -> float:
     """Run the benchmark over ``n`` samples; print and return the pipeline's p99 (us)."""
     types = MessageTypes.from_rosbags()
-    model = Model.default()
+    model = default_model()
     times = np.arange(n) / 1000.0
     x, xd, xdd = paper.circle_trajectory(times)
     load = paper.LOAD_CASES['b']

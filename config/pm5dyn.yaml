@@ -2,7 +2,7 @@
 #
 # A standard ROS 2 parameters file: `ros2 run pm5dyn_ros dynamics_node --ros-args
 # --params-file pm5dyn.yaml`. The Python library reads the same file
-# (`pm5dyn_ros.core.Model.from_yaml`), so node and library share one source of truth.
+# (`pm5dyn_ros.core.model_from_yaml`), so node and library share one source of truth.
 # The values below equal the package's embedded default (a test keeps them in sync).
 # Units are SI throughout: m, rad, kg, kg*m^2, N, N*m, s. Frames: {A} base (z up),
 # {B} platform; see docs/model.md. Leg 1 is the UPU leg, legs 2..5 are the UPS legs.
@@ -29,7 +29,7 @@ dynamics_node:
     constraint_joint: leg_1_upu_constraint  # (ro) joint name of the tau_c trajectory
     qos_depth: 10                    # (ro) messages: reliable keep-last depth of all topics
     diagnostics_period: 1.0          # (ro) s: period of /diagnostics
-    # ---- Model (the machine): read by the node and by pm5dyn_ros.core.Model.from_yaml.
+    # ---- Model (the machine): read by the node and by pm5dyn_ros.core.model_from_yaml.
     model:
       # Gravity in {A} (m/s^2).
       gravity: [0.0, 0.0, -9.81]

@@ -35,7 +35,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from pm5dyn_ros.core import kernel, Model, ModelError, PARAMETERS
+from pm5dyn_ros.core import kernel, model_from_parameters, MODEL_PARAMETERS, ModelError
 from pm5dyn_ros.diagnostics import DiagnosticsReporter
 from pm5dyn_ros.messages import diagnostic_array, MessageTypes
 from pm5dyn_ros.pipeline import (
@@ -52,7 +52,7 @@ _RANGE_MAX = sys.float_info.max
 
 def model_parameter_descriptor(name: str) -> ParameterDescriptor:
     """Return the descriptor of model parameter ``name`` (unit, bound, read-only)."""
-    spec = PARAMETERS[name]
+    spec = MODEL_PARAMETERS[name]
     is_array = isinstance(spec.default, tuple)
     bound = ''
     ranges: List[FloatingPointRange] = []
@@ -106,7 +106,7 @@ class DynamicsNode(Node):
         super().__init__('dynamics_node', **kwargs)
         types = MessageTypes.from_ros()
         self._types = types
-        model = Model.from_parameters(self._declare_model_parameters())
+        model = model_from_parameters(self._declare_model_parameters())
         config = PipelineConfig().updated(self._declare_config_parameters())
         depth = self.declare_parameter('qos_depth', 10, ParameterDescriptor(
             name='qos_depth', type=ParameterType.PARAMETER_INTEGER, read_only=True,
@@ -162,7 +162,7 @@ class DynamicsNode(Node):
 
     def _declare_model_parameters(self) -> Dict[str, Any]:
         values = {}
-        for name, spec in PARAMETERS.items():
+        for name, spec in MODEL_PARAMETERS.items():
             default = list(spec.default) if isinstance(spec.default, tuple) else spec.default
             param = self.declare_parameter(name, default, model_parameter_descriptor(name))
             values[name] = param.value
@@ -239,7 +239,7 @@ class DynamicsNode(Node):
 
     def _on_set_parameters(self, params: List[Parameter]) -> SetParametersResult:
         changes = {p.name: p.value for p in params
-                   if p.name in PARAMETERS or p.name in CONFIG_SPECS}
+                   if p.name in MODEL_PARAMETERS or p.name in CONFIG_SPECS}
         if not changes:
             return SetParametersResult(successful=True)
         try:

@@ -28,7 +28,7 @@ from typing import List, Optional, Sequence
 
 from pm5dyn_ros.bagio import prepare_output
 from pm5dyn_ros.cli import ExitCode, run
-from pm5dyn_ros.core import Model
+from pm5dyn_ros.core import default_model, model_from_yaml
 from pm5dyn_ros.paper import LOAD_CASES
 from pm5dyn_ros.replay import replay, ReplayOptions, ReplayOutputs
 from pm5dyn_ros.trajectory import TrajectoryOptions, write_trajectory_bag
@@ -66,7 +66,7 @@ def main(argv: List[str]) -> int:
     if unknown or not args.cases:
         p.error(f'--cases: unknown load case(s) {"".join(unknown)!r}; choose from '
                 + ', '.join(sorted(LOAD_CASES)))
-    model = Model.from_yaml(args.params) if args.params else Model.default()
+    model = model_from_yaml(args.params) if args.params else default_model()
     cases = sorted(set(args.cases))
     outputs = {c: (args.out / f'paper_{c}.png', args.out / f'paper_{c}.csv') for c in cases}
     for png, csv in outputs.values():  # refuse before computing anything

@@ -36,7 +36,8 @@ from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
 import numpy as np
 
 from pm5dyn_ros.core import (
-    inverse_dynamics, inverse_dynamics_batch, Model, SampleError, Status, WrenchFrame,
+    inverse_dynamics, inverse_dynamics_batch, Model, model_from_parameters, model_parameters,
+    SampleError, Status, WrenchFrame,
 )
 from pm5dyn_ros.core.dynamics import DynamicsResult
 from pm5dyn_ros.core.kinematics import task_from_platform, task_rows_from_platform
@@ -965,7 +966,7 @@ def apply_parameter_changes(model: Model, config: PipelineConfig,
                             changes: Dict[str, Any]) -> Tuple[Model, PipelineConfig]:
     """Return the model and config with ROS parameter ``changes`` applied, all validated.
 
-    ``model.*`` names are re-validated as a whole model (``Model.from_parameters`` of the
+    ``model.*`` names are re-validated as a whole model (``model_from_parameters`` of the
     running model's parameters plus the changes); the other names are ``PipelineConfig``
     fields. Raises ``ModelError`` or ``ConfigError`` naming the parameter and the reason;
     nothing is changed then (the caller keeps its running model and config).
@@ -973,9 +974,9 @@ def apply_parameter_changes(model: Model, config: PipelineConfig,
     model_changes = {k: v for k, v in changes.items() if k.startswith('model.')}
     config_changes = {k: v for k, v in changes.items() if not k.startswith('model.')}
     if model_changes:
-        params = model.to_parameters()
+        params = model_parameters(model)
         params.update(model_changes)
-        model = Model.from_parameters(params)
+        model = model_from_parameters(params)
     if config_changes:
         config = config.updated(config_changes)
     return model, config

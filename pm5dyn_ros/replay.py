@@ -36,7 +36,7 @@ from pm5dyn_ros.bagtopics import (
     BagTopics, INPUTS, OUTPUTS, TRAJECTORY_INPUT, TRAJECTORY_OUTPUTS,
 )
 from pm5dyn_ros.cdrbatch import output_values, OutputEncoder
-from pm5dyn_ros.core import Model
+from pm5dyn_ros.core import default_model, Model
 from pm5dyn_ros.csvout import CsvWriter
 from pm5dyn_ros.pairing import ACCEL, POSE, Sample, TWIST, WrenchLookup
 from pm5dyn_ros.pipeline import (
@@ -53,7 +53,7 @@ CHUNK = 4096
 class ReplayOptions:
     """How to pair and compute: the model, bag topics and the node's own parameters."""
 
-    model: Model = field(default_factory=Model.default)
+    model: Model = field(default_factory=default_model)
     topics: BagTopics = field(default_factory=BagTopics)
     config: PipelineConfig = field(default_factory=PipelineConfig)
     chunk: int = CHUNK

@@ -23,7 +23,7 @@ from typing import List, Optional, Sequence
 from pm5dyn_ros.bagio import CorruptBagError, Storage
 from pm5dyn_ros.bagtopics import BagTopics
 from pm5dyn_ros.cli import ExitCode, run
-from pm5dyn_ros.core import Model
+from pm5dyn_ros.core import default_model, model_from_yaml
 from pm5dyn_ros.pipeline import ConfigError, PipelineConfig
 from pm5dyn_ros.progress import Progress
 from pm5dyn_ros.replay import replay, ReplayOptions, ReplayOutputs
@@ -80,7 +80,7 @@ def main(argv: List[str]) -> int:
             'strict_yaw': args.strict_yaw})
     except ConfigError as exc:
         p.error(str(exc))
-    model = Model.from_yaml(args.params) if args.params else Model.default()
+    model = model_from_yaml(args.params) if args.params else default_model()
     options = ReplayOptions(model=model, topics=BagTopics().remapped(args.topics),
                             config=config)
     bag = None

@@ -36,7 +36,7 @@ import numpy as np
 from pm5dyn_ros import messages
 from pm5dyn_ros.bagio import BagWriter, Storage
 from pm5dyn_ros.bagtopics import BagTopics, INPUTS, TRAJECTORY_INPUT
-from pm5dyn_ros.core import Model, Pm5dynError
+from pm5dyn_ros.core import default_model, Model, Pm5dynError
 from pm5dyn_ros.core.kinematics import platform_motion
 from pm5dyn_ros.pipeline import PipelineConfig
 from pm5dyn_ros.paper import circle_trajectory, DURATION, LOAD_CASES, sample_times
@@ -95,7 +95,7 @@ def write_trajectory_bag(path: Path, options: TrajectoryOptions,
         raise TrajectoryError(f'chunk ({options.chunk}) needs mode trajectory: the three '
                               'topics carry one sample per message')
     topics = topics or BagTopics()
-    model = model or Model.default()
+    model = model or default_model()
     start_ns = messages.seconds_to_ns(options.start)
     with BagWriter(path, options.storage, force=force) as bag:
         types = messages.MessageTypes.from_rosbags(bag.typestore)

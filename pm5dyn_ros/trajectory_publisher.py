@@ -42,7 +42,7 @@ from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from pm5dyn_ros import paper
-from pm5dyn_ros.core import Model
+from pm5dyn_ros.core import default_model
 from pm5dyn_ros.messages import (
     MessageTypes, NS_PER_S, task_messages, task_trajectory_message, wrench_message,
 )
@@ -98,7 +98,7 @@ class TrajectoryPublisher(Node):
                              f'{sorted(paper.LOAD_CASES)}')
         self._load = paper.LOAD_CASES[case]
         self._types = MessageTypes.from_ros()
-        self._model = Model.default()
+        self._model = default_model()
         qos = QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE,
                          history=HistoryPolicy.KEEP_LAST)
         t = self._types

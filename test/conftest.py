@@ -26,7 +26,7 @@ CONFIG = os.path.join(HERE, '..', 'config', 'pm5dyn.yaml')
 
 import reference_dynamics  # noqa: E402
 
-from pm5dyn_ros.core import kernel, Model  # noqa: E402
+from pm5dyn_ros.core import default_model, kernel, Model  # noqa: E402
 
 State = Tuple[np.ndarray, np.ndarray, np.ndarray]
 
@@ -34,7 +34,7 @@ State = Tuple[np.ndarray, np.ndarray, np.ndarray]
 @pytest.fixture(scope='session')
 def model() -> Model:
     """Return the embedded default: the paper's machine."""
-    return Model.default()
+    return default_model()
 
 
 @pytest.fixture(scope='session')

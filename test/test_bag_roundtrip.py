@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 
 from pm5dyn_ros.bagio import BagReader
-from pm5dyn_ros.core import inverse_dynamics_batch, Model, WrenchFrame
+from pm5dyn_ros.core import default_model, inverse_dynamics_batch, WrenchFrame
 from pm5dyn_ros.messages import stamp_to_ns
 from pm5dyn_ros.paper import circle_trajectory, LOAD_CASES, sample_times
 
@@ -56,7 +56,7 @@ def test_round_trip_matches_batch_core(tmp_path: Path, storage: str, case: str) 
     x, xd, xdd = circle_trajectory(t)
     load = LOAD_CASES[case]
     n = len(t)
-    ref = inverse_dynamics_batch(Model.default(), x, xd, xdd, np.tile(load.force, (n, 1)),
+    ref = inverse_dynamics_batch(default_model(), x, xd, xdd, np.tile(load.force, (n, 1)),
                                  np.tile(load.moment, (n, 1)), WrenchFrame.PLATFORM)
     assert np.all(ref.status == 0)
     out = read_outputs(out_bag)
@@ -158,7 +158,7 @@ def test_trajectory_mode_round_trip_matches_batch_core(tmp_path: Path, storage: 
     t = sample_times(RATE)
     n = len(t)
     load = LOAD_CASES['b']
-    ref = inverse_dynamics_batch(Model.default(), *circle_trajectory(t),
+    ref = inverse_dynamics_batch(default_model(), *circle_trajectory(t),
                                  np.tile(load.force, (n, 1)), np.tile(load.moment, (n, 1)),
                                  WrenchFrame.PLATFORM)
     out = read_outputs(out_bag)

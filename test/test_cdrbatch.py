@@ -18,7 +18,7 @@ import pytest
 
 from pm5dyn_ros.bagio import jazzy_typestore
 from pm5dyn_ros.cdrbatch import output_values, OUTPUT_TYPES, OutputEncoder
-from pm5dyn_ros.core import inverse_dynamics_batch, Model, WrenchFrame
+from pm5dyn_ros.core import default_model, inverse_dynamics_batch, WrenchFrame
 from pm5dyn_ros.messages import MessageTypes, OutputBuilder
 from pm5dyn_ros.paper import circle_trajectory, LOAD_CASES, sample_times
 from pm5dyn_ros.pipeline import _result_row
@@ -36,7 +36,7 @@ def test_encoder_equals_serialize_cdr_byte_for_byte(base_frame, joints) -> None:
     t = sample_times(50.0)
     n = len(t)
     load = LOAD_CASES['b']
-    res = inverse_dynamics_batch(Model.default(), *circle_trajectory(t),
+    res = inverse_dynamics_batch(default_model(), *circle_trajectory(t),
                                  np.tile(load.force, (n, 1)), np.tile(load.moment, (n, 1)),
                                  WrenchFrame.PLATFORM)
     # stamps across second boundaries, zero, and before the epoch

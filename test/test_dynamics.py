@@ -22,8 +22,9 @@ import pytest
 import reference_dynamics as rd
 
 from pm5dyn_ros.core import (
-    ConstraintError, inverse_dynamics, inverse_dynamics_batch, InvalidInputError, Model,
-    SingularityError, Status, StrokeLimitError, WrenchFrame,
+    ConstraintError, default_model, InvalidInputError, inverse_dynamics,
+    inverse_dynamics_batch, Model, model_from_parameters, SingularityError, Status,
+    StrokeLimitError, WrenchFrame,
 )
 from pm5dyn_ros.paper import circle_trajectory, LOAD_CASES
 
@@ -159,7 +160,7 @@ def test_singularity_is_flagged(model: Model) -> None:
     assert res.cond > 1e5
     assert res.status == Status.SINGULAR and (res.stroke_margin > 0).all()
     assert np.isnan(res.f).all()
-    stricter = Model.from_parameters({'model.geometry.max_condition_number': 40.0})
+    stricter = model_from_parameters({'model.geometry.max_condition_number': 40.0})
     tilted = inverse_dynamics(stricter, (0.1, 0.1, 1.1, 0.3, 0.3), np.zeros(5), np.zeros(5))
     assert tilted.status == (Status.SINGULAR if tilted.cond > 40.0 else Status.OK)
     with pytest.raises(SingularityError) as err:
@@ -171,7 +172,7 @@ def test_singularity_is_flagged(model: Model) -> None:
 
 def test_unsolvable_constraint_is_flagged() -> None:
     """No gamma with |gamma| < pi/2 (tilted u5, large alpha), and UPU gimbal lock."""
-    tilted = Model.from_parameters(
+    tilted = model_from_parameters(
         {'model.geometry.upu_platform_axis': (math.cos(0.6), 0.0, math.sin(0.6))})
     x = (0.10956935, 0.0855963, 0.96415983, 1.40471071, -0.20381963)  # from a scan
     for res in (inverse_dynamics(tilted, x, np.zeros(5), np.zeros(5)),
@@ -181,7 +182,7 @@ def test_unsolvable_constraint_is_flagged() -> None:
         assert np.isnan(res.f).all() and np.isnan(res.l).all()
     with pytest.raises(ConstraintError):
         inverse_dynamics(tilted, x, np.zeros(5), np.zeros(5)).raise_for_status()
-    vertical_u1 = Model.from_parameters({'model.geometry.upu_base_axis': (0.0, 0.0, 1.0)})
+    vertical_u1 = model_from_parameters({'model.geometry.upu_base_axis': (0.0, 0.0, 1.0)})
     for dx in (0.0, 0.01):  # leg 1 exactly along u1, and 0.6 deg away from it
         res = inverse_dynamics(vertical_u1, (0.25 + dx, 0, 0.98, 0, 0), np.zeros(5),
                                np.zeros(5))
@@ -222,7 +223,7 @@ anything = st.one_of(st.floats(allow_nan=True, allow_infinity=True), finite)
        xdd=st.tuples(*[finite] * 5), w=st.tuples(*[finite] * 6))
 def test_any_finite_state_gives_flags_or_finite_outputs(x, xd, xdd, w) -> None:
     """Over arbitrary finite states: no exception; valid results are finite."""
-    model = Model.default()
+    model = default_model()
     res = inverse_dynamics(model, x, xd, xdd, w[:3], w[3:])
     if res.valid:
         for v in (res.f, res.tau_c, res.upu_moment, res.l, res.ld, res.ldd, res.gamma_dd):
@@ -241,7 +242,7 @@ def test_any_finite_state_gives_flags_or_finite_outputs(x, xd, xdd, w) -> None:
        xdd=st.tuples(*[anything] * 5))
 def test_any_input_never_raises_and_batch_agrees(x, xd, xdd) -> None:
     """Arbitrary floats incl. NaN/inf/huge: flags, never an exception; batch agrees."""
-    model = Model.default()
+    model = default_model()
     res = inverse_dynamics(model, x, xd, xdd)
     batch = inverse_dynamics_batch(model, np.array([x]), np.array([xd]), np.array([xdd]))
     assert int(res.status) == int(batch.status[0])

@@ -30,7 +30,7 @@ from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 
 from pm5dyn_ros import paper  # noqa: E402
-from pm5dyn_ros.core import inverse_dynamics_batch, Model, WrenchFrame  # noqa: E402
+from pm5dyn_ros.core import default_model, inverse_dynamics_batch, WrenchFrame  # noqa: E402
 from pm5dyn_ros.dynamics_node import DynamicsNode  # noqa: E402
 from pm5dyn_ros.messages import (  # noqa: E402
     MessageTypes, stamp_to_ns, task_messages, task_trajectory_message, wrench_message,
@@ -80,7 +80,7 @@ def test_paper_samples_give_core_forces(ros):
     times = paper.sample_times(4.0)[:5]
     x, xd, xdd = paper.circle_trajectory(times)
     load = paper.LOAD_CASES['b']
-    model = Model.default()
+    model = default_model()
     n = len(times)
     ref = inverse_dynamics_batch(model, x, xd, xdd, np.tile(load.force, (n, 1)),
                                  np.tile(load.moment, (n, 1)), WrenchFrame.PLATFORM)
@@ -144,7 +144,7 @@ def test_desired_trajectory_chunk_and_stream_give_core_forces(ros):
     assert _spin_until(executor, lambda: pub.get_subscription_count() > 0)
     times = np.arange(6) / 1000.0
     x, xd, xdd = paper.circle_trajectory(times)
-    model = Model.default()
+    model = default_model()
     ref = inverse_dynamics_batch(model, x, xd, xdd)
     tfs = np.round(times * 1e9).astype(np.int64)
     stamp = 2_000_000_000

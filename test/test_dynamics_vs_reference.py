@@ -24,7 +24,9 @@ import numpy as np
 import pytest
 import reference_dynamics as rd
 
-from pm5dyn_ros.core import inverse_dynamics, Model, WrenchFrame
+from pm5dyn_ros.core import (
+    inverse_dynamics, Model, model_from_parameters, model_parameters, WrenchFrame,
+)
 from pm5dyn_ros.paper import circle_trajectory, LOAD_CASES
 
 RTOL = 1e-6
@@ -117,8 +119,8 @@ def test_drive_terms_agree_with_reference(ref_model: dict) -> None:
     params = {'model.actuators.viscous': (100.0, 200.0, 300.0, 400.0, 500.0),
               'model.actuators.coulomb': (20.0, 30.0, 40.0, 50.0, 60.0),
               'model.actuators.rotor_inertia': (1e-4, 2e-4, 3e-4, 4e-4, 5e-4)}
-    model = Model.from_parameters(params)
-    ref_cfg = rd.model_from_dict(_nested(model.to_parameters()))
+    model = model_from_parameters(params)
+    ref_cfg = rd.model_from_dict(_nested(model_parameters(model)))
     for x, xd, xdd in random_valid_states(model, seed=5, count=30):
         res = inverse_dynamics(model, x, xd, xdd)
         ref = rd.reference_inverse_dynamics(ref_cfg, x, xd, xdd)
@@ -140,8 +142,8 @@ def test_non_default_model_agrees_with_reference() -> None:
         'model.geometry.platform_joints': (0.3, 0.0, 0.02, 0.26, 0.15, 0.0, -0.1, 0.28,
                                            0.0, -0.1, -0.28, 0.0, 0.26, -0.15, 0.0),
     }
-    model = Model.from_parameters(params)
-    ref_cfg = rd.model_from_dict(_nested(model.to_parameters()))
+    model = model_from_parameters(params)
+    ref_cfg = rd.model_from_dict(_nested(model_parameters(model)))
     rng = np.random.default_rng(10)
     for x, xd, xdd in random_valid_states(model, seed=6, count=40):
         force, moment = rng.normal(0, 300, 3), rng.normal(0, 60, 3)

@@ -26,7 +26,8 @@ import numpy as np
 import pytest
 
 from pm5dyn_ros.core import (
-    inverse_dynamics, inverse_dynamics_batch, kernel, Model, PARAMETERS, WrenchFrame,
+    default_model, inverse_dynamics, inverse_dynamics_batch, kernel, Model,
+    model_from_parameters, MODEL_PARAMETERS, WrenchFrame,
 )
 from pm5dyn_ros.core.kinematics import task_from_platform, task_rows_from_platform
 
@@ -37,7 +38,7 @@ compiled = pytest.mark.skipif(kernel.COMPILED is None,
 def perturbed_model(rng: np.random.Generator) -> Model:
     """Return the default model with every physical parameter changed a little."""
     over = {}
-    for name, spec in PARAMETERS.items():
+    for name, spec in MODEL_PARAMETERS.items():
         if name.startswith('model.geometry') and not name.endswith('_joints'):
             continue
         value = np.atleast_1d(np.asarray(spec.default, dtype=float))
@@ -63,7 +64,7 @@ def perturbed_model(rng: np.random.Generator) -> Model:
         else:
             value = value * rng.uniform(0.8, 1.2, value.shape)
         over[name] = value.tolist() if value.size > 1 else float(value[0])
-    return Model.from_parameters(over)
+    return model_from_parameters(over)
 
 
 def both(monkeypatch: pytest.MonkeyPatch, fn, *args, **kwargs):
@@ -133,7 +134,7 @@ def test_random_batch_with_mixed_frames(monkeypatch: pytest.MonkeyPatch) -> None
 @compiled
 def test_batch_equals_single_with_the_kernel() -> None:
     """The kernel's batch and one-sample entry points give identical rows."""
-    model = Model.default()
+    model = default_model()
     states = list(random_states(8, 200))
     x, xd, xdd = (np.array([s[k] for s in states]) for k in range(3))
     batch = inverse_dynamics_batch(model, x, xd, xdd)
@@ -173,7 +174,7 @@ def test_projection_matches_the_python_projection(monkeypatch: pytest.MonkeyPatc
 
 def test_parameter_layout_matches_the_model() -> None:
     """pack_model fills exactly PARAMETER_COUNT doubles, in PARAMETER_LAYOUT order."""
-    model = Model.default()
+    model = default_model()
     packed = struct.unpack(f'{kernel.PARAMETER_COUNT}d', model.kernel_parameters)
     start = {}
     offset = 0
@@ -194,7 +195,7 @@ def test_parameter_layout_matches_the_model() -> None:
 @compiled
 def test_kernel_rejects_wrong_buffer_sizes() -> None:
     """Wrong sizes raise ValueError naming what was expected, never write out of bounds."""
-    params = Model.default().kernel_parameters
+    params = default_model().kernel_parameters
     good_in = np.zeros((2, kernel.INPUT_WIDTH))
     need = kernel.PARAMETER_COUNT
     with pytest.raises(ValueError, match=f'model parameters: need {need} doubles'):

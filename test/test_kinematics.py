@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from pm5dyn_ros.core import inverse_dynamics, Model
+from pm5dyn_ros.core import inverse_dynamics, Model, model_from_parameters
 from pm5dyn_ros.core import kinematics as kin
 
 
@@ -59,7 +59,7 @@ def test_gamma_satisfies_constraint(model: Model) -> None:
 
 def test_gamma_is_the_root_nearest_zero() -> None:
     """With a tilted platform axis the constraint has two roots; take the nearer to 0."""
-    model = Model.from_parameters(
+    model = model_from_parameters(
         {'model.geometry.upu_platform_axis': (math.cos(0.4), math.sin(0.4), 0.0)})
     x = np.array([0.03, 0.05, 1.0, 0.1, -0.1])
     res = inverse_dynamics(model, x, np.zeros(5), np.zeros(5))

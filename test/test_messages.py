@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 from rosbags.typesys import get_typestore, Stores
 
-from pm5dyn_ros.core import inverse_dynamics, Model
+from pm5dyn_ros.core import default_model, inverse_dynamics
 from pm5dyn_ros.core.kinematics import euler_rotation
 from pm5dyn_ros.messages import (
     accel_from_msg, diagnostic_array, header, MessageError, MessageTypes, motion_messages,
@@ -137,7 +137,7 @@ def test_quaternion_from_matrix(angles):
 
 
 def _result():
-    model = Model.default()
+    model = default_model()
     return inverse_dynamics(model, (0.1, 0.05, 0.98, 0.02, -0.01), (0.1, 0.2, 0.0, 0.1, 0.0),
                             (1.0, -1.0, 0.5, 0.0, 0.2))
 

@@ -19,8 +19,11 @@ import os
 import pytest
 import yaml
 
-from pm5dyn_ros.core import Model, ModelError, PARAMETERS
-from pm5dyn_ros.core.model import flatten_parameters
+from pm5dyn_ros.core import (
+    default_model, model_from_parameters, model_from_yaml, MODEL_PARAMETERS,
+    model_parameters, ModelError,
+)
+from pm5dyn_ros.core.parameters import flatten_parameters
 
 CONFIG = os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', 'config',
                       'pm5dyn.yaml')
@@ -31,8 +34,8 @@ def test_config_file_equals_embedded_default() -> None:
     with open(CONFIG) as f:
         params = yaml.safe_load(f)['dynamics_node']['ros__parameters']
     flat = {k: v for k, v in flatten_parameters(params).items() if k.startswith('model.')}
-    assert set(flat) == set(PARAMETERS)
-    for name, spec in PARAMETERS.items():
+    assert set(flat) == set(MODEL_PARAMETERS)
+    for name, spec in MODEL_PARAMETERS.items():
         value = flat[name]
         expected = spec.default
         if isinstance(expected, tuple):
@@ -41,7 +44,7 @@ def test_config_file_equals_embedded_default() -> None:
         else:
             assert isinstance(value, float), f'{name}: write a float for ROS'
             assert value == pytest.approx(expected, abs=1e-15), name
-    assert Model.from_yaml(CONFIG) == Model.default()
+    assert model_from_yaml(CONFIG) == default_model()
 
 
 def test_config_file_node_parameters_equal_the_node_defaults() -> None:
@@ -69,7 +72,7 @@ def test_config_file_node_parameters_equal_the_node_defaults() -> None:
 
 def test_default_is_the_spec_machine() -> None:
     """Spot checks of spec sections 2-4."""
-    m = Model.default()
+    m = default_model()
     assert m.base_joints[1] == pytest.approx((0.55 * math.cos(math.radians(72)),
                                               0.55 * math.sin(math.radians(72)), 0.0))
     assert m.platform_joints[2] == pytest.approx((0.30 * math.cos(math.radians(110)),
@@ -80,10 +83,10 @@ def test_default_is_the_spec_machine() -> None:
 
 
 def test_partial_override_and_round_trip() -> None:
-    """Unlisted parameters keep their defaults; to_parameters round-trips."""
-    m = Model.from_parameters({'model.platform.mass': 120.0})
+    """Unlisted parameters keep their defaults; model_parameters round-trips."""
+    m = model_from_parameters({'model.platform.mass': 120.0})
     assert m.platform.mass == 120.0 and m.ups_cylinder.mass == 26.0
-    assert Model.from_parameters(m.to_parameters()) == m
+    assert model_from_parameters(model_parameters(m)) == m
 
 
 @pytest.mark.parametrize('key', ['dynamics_node', '/dynamics_node', '/**', '/ns/dynamics_node'])
@@ -92,20 +95,20 @@ def test_yaml_node_keys(tmp_path, key: str) -> None:
     path = tmp_path / 'p.yaml'
     path.write_text(yaml.safe_dump({key: {'ros__parameters': {
         'model': {'platform': {'mass': 99.0}}, 'other_param': 3}}}))
-    assert Model.from_yaml(path).platform.mass == 99.0
+    assert model_from_yaml(path).platform.mass == 99.0
 
 
 def test_yaml_errors(tmp_path) -> None:
     """Unreadable or wrong files get a ModelError naming the file."""
     with pytest.raises(ModelError, match='cannot read'):
-        Model.from_yaml(tmp_path / 'missing.yaml')
+        model_from_yaml(tmp_path / 'missing.yaml')
     bad = tmp_path / 'bad.yaml'
     bad.write_text('other_node:\n  ros__parameters: {}\n')
     with pytest.raises(ModelError, match='no "dynamics_node: ros__parameters:"'):
-        Model.from_yaml(bad)
+        model_from_yaml(bad)
     bad.write_text('[1, 2]')
     with pytest.raises(ModelError, match='not a ROS 2 parameters file'):
-        Model.from_yaml(bad)
+        model_from_yaml(bad)
 
 
 I6 = 'model.platform.inertia'
@@ -140,14 +143,14 @@ I6 = 'model.platform.inertia'
 def test_invalid_parameters_are_rejected_with_name_and_value(name, value, message) -> None:
     """Each invalid parameter raises ModelError naming the parameter and the value."""
     with pytest.raises(ModelError, match=message) as err:
-        Model.from_parameters({name: value})
+        model_from_parameters({name: value})
     assert err.value.parameter.startswith('model.')
     assert repr(err.value.parameter) in str(err.value)
 
 
 def test_model_is_immutable() -> None:
     """The model cannot be changed after validation."""
-    m = Model.default()
+    m = default_model()
     with pytest.raises(AttributeError):
         m.max_condition_number = 5.0  # type: ignore[misc]
     assert isinstance(m.base_joints, tuple) and isinstance(m.platform.inertia, tuple)
@@ -155,5 +158,5 @@ def test_model_is_immutable() -> None:
 
 def test_every_parameter_is_documented() -> None:
     """Every parameter has a unit and a description (for the docs and ROS descriptors)."""
-    for spec in PARAMETERS.values():
+    for spec in MODEL_PARAMETERS.values():
         assert spec.unit and spec.description and spec.name.startswith('model.')

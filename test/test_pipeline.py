@@ -21,7 +21,9 @@ import pytest
 from rosbags.typesys import get_typestore, Stores
 
 from pm5dyn_ros import paper
-from pm5dyn_ros.core import inverse_dynamics, inverse_dynamics_batch, Model, ModelError
+from pm5dyn_ros.core import (
+    default_model, inverse_dynamics, inverse_dynamics_batch, model_from_parameters, ModelError,
+)
 from pm5dyn_ros.core import kernel, WrenchFrame
 from pm5dyn_ros.core.kinematics import platform_motion
 from pm5dyn_ros.diagnostics import DiagnosticsReporter, ERROR, OK, WARN
@@ -35,7 +37,7 @@ from pm5dyn_ros.pipeline import (
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 TYPES = MessageTypes.from_rosbags(TYPESTORE)
-MODEL = Model.default()
+MODEL = default_model()
 NS = 1_000_000_000
 
 
@@ -201,7 +203,7 @@ def test_stroke_limit_rejected_naming_leg():
 
 
 def test_near_singular_rejected_with_condition_number():
-    model = Model.from_parameters({'model.geometry.max_condition_number': 33.0})
+    model = model_from_parameters({'model.geometry.max_condition_number': 33.0})
     msgs = _state_msgs((0.3, 0.0, 0.98, 0.0, 0.0), model=model)
     _reject(DynamicsProcessor(model, types=TYPES), msgs, 'singular', 'condition number',
             '> 33')
@@ -210,7 +212,7 @@ def test_near_singular_rejected_with_condition_number():
 
 
 def test_constraint_unsolvable_rejected():
-    model = Model.from_parameters({'model.geometry.stroke_min': [0.1] * 5,
+    model = model_from_parameters({'model.geometry.stroke_min': [0.1] * 5,
                                    'model.geometry.stroke_max': [5.0] * 5})
     # UPU leg along its base outer axis u1: the base U joint is at gimbal lock.
     msgs = motion_messages(TYPES, NS, 'base', (1.5, 0.0, 1e-9), (0.0, 0.0, 0.0, 1.0),

@@ -20,12 +20,12 @@ Jazzy messages (rosbags typestore) into ``DynamicsProcessor``, in any order.
 from hypothesis import given, settings, strategies as st
 import numpy as np
 
-from pm5dyn_ros.core import inverse_dynamics, Model
+from pm5dyn_ros.core import default_model, inverse_dynamics
 from pm5dyn_ros.messages import MessageTypes, motion_messages, wrench_message
 from pm5dyn_ros.pipeline import DynamicsProcessor, PipelineConfig
 
 TYPES = MessageTypes.from_rosbags()
-MODEL = Model.default()
+MODEL = default_model()
 number = st.one_of(st.floats(allow_nan=True, allow_infinity=True),
                    st.floats(-2.0, 2.0), st.just(0.0))
 vec = st.tuples(number, number, number)

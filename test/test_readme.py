@@ -51,7 +51,7 @@ def test_every_parameter_and_option_is_in_the_readme_tables() -> None:
     import argparse
     import dataclasses
     from pm5dyn_ros import paper_cli, replay_cli, trajectory_cli
-    from pm5dyn_ros.core import PARAMETERS
+    from pm5dyn_ros.core import MODEL_PARAMETERS
     from pm5dyn_ros.pipeline import PipelineConfig
     readme = _read('README.md')
     rows = [line for line in readme.splitlines() if line.startswith('| `')]
@@ -59,7 +59,7 @@ def test_every_parameter_and_option_is_in_the_readme_tables() -> None:
     node = [f.name for f in dataclasses.fields(PipelineConfig)] + ['qos_depth',
                                                                    'diagnostics_period']
     missing = [n for n in node if f'`{n}`' not in cells]
-    for name in PARAMETERS:  # grouped rows: `model.x.mass` / `.inertia` / `.com_offset`
+    for name in MODEL_PARAMETERS:  # grouped rows: `model.x.mass` / `.inertia` / `.com_offset`
         group, leaf = name.rsplit('.', 1)
         if f'`{name}`' not in cells and not re.search(
                 rf'`{re.escape(group)}\.\w+`[^|]*`?\.?{leaf}`?', cells):

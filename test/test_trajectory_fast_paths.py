@@ -27,7 +27,7 @@ import pytest
 from rosbags.typesys import get_typestore, Stores
 
 from pm5dyn_ros import paper
-from pm5dyn_ros.core import inverse_dynamics, inverse_dynamics_batch, Model
+from pm5dyn_ros.core import default_model, inverse_dynamics, inverse_dynamics_batch
 from pm5dyn_ros.messages import (
     MessageError, MessageTypes, OutputBuilder, STAND_IN_ROW, stamp_to_ns,
     task_trajectory_message, trajectory_arrays, trajectory_point_sample,
@@ -37,7 +37,7 @@ from pm5dyn_ros.pipeline import DynamicsProcessor, PipelineConfig
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 TYPES = MessageTypes.from_rosbags(TYPESTORE)
-MODEL = Model.default()
+MODEL = default_model()
 NS = 1_000_000_000
 STAMP = 7 * NS + 55
 

@@ -25,7 +25,7 @@ import pytest
 from rosbags.typesys import get_typestore, Stores
 
 from pm5dyn_ros import paper
-from pm5dyn_ros.core import inverse_dynamics_batch, Model, WrenchFrame
+from pm5dyn_ros.core import default_model, inverse_dynamics_batch, WrenchFrame
 from pm5dyn_ros.core.kinematics import platform_motion
 from pm5dyn_ros.diagnostics import DiagnosticsReporter, ERROR
 from pm5dyn_ros.messages import (
@@ -36,7 +36,7 @@ from pm5dyn_ros.pipeline import DynamicsProcessor, PipelineConfig
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 TYPES = MessageTypes.from_rosbags(TYPESTORE)
-MODEL = Model.default()
+MODEL = default_model()
 NS = 1_000_000_000
 STAMP = 5 * NS + 123
 

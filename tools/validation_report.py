@@ -32,7 +32,7 @@ sys.path.insert(0, os.path.join(HERE, '..', 'test'))
 
 import reference_dynamics as rd  # noqa: E402
 
-from pm5dyn_ros.core import inverse_dynamics, Model  # noqa: E402
+from pm5dyn_ros.core import default_model, inverse_dynamics, Model  # noqa: E402
 from pm5dyn_ros.paper import circle_trajectory, LOAD_CASES  # noqa: E402
 
 CONFIG = os.path.join(HERE, '..', 'config', 'pm5dyn.yaml')
@@ -58,7 +58,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--states', type=int, default=500)
     args = parser.parse_args()
-    model, ref_model = Model.default(), rd.load_reference_model(CONFIG)
+    model, ref_model = default_model(), rd.load_reference_model(CONFIG)
     worst = {'f': 0.0, 'tau_c': 0.0, 'M1': 0.0, 'power': 0.0, 'M1.w': 0.0, 'M1.u2': 0.0}
     cases = [(s, 'random') for s in random_states(model, args.states)]
     t = np.linspace(0.0, math.pi, 60)

@@ -20,11 +20,11 @@ class Pm5dynError(Exception):
     """Base class of every error the package raises on purpose."""
 
 
-class ModelError(Pm5dynError, ValueError):
-    """A model parameter is missing, malformed or physically invalid.
+class ParameterError(Pm5dynError, ValueError):
+    """A parameter value is malformed or breaks its rule.
 
-    ``parameter`` is the dotted parameter name (as in the ROS parameters file) and
-    ``value`` the offending value.
+    ``parameter`` is the dotted parameter name (as in the ROS parameters file),
+    ``value`` the offending value and ``reason`` the rule it breaks.
     """
 
     def __init__(self, parameter: str, value: object, reason: str) -> None:
@@ -32,6 +32,10 @@ class ModelError(Pm5dynError, ValueError):
         self.value = value
         self.reason = reason
         super().__init__(f'parameter {parameter!r} = {value!r}: {reason}')
+
+
+class ModelError(ParameterError):
+    """A model parameter (``model.*``) is missing, malformed or physically invalid."""
 
 
 class SampleError(Pm5dynError, ValueError):

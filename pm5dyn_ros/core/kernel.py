@@ -27,12 +27,9 @@ from __future__ import annotations
 import os
 import struct
 from types import ModuleType
-from typing import Dict, Optional, Tuple, TYPE_CHECKING
+from typing import Any, Dict, Optional, Tuple
 
 import numpy as np
-
-if TYPE_CHECKING:  # pragma: no cover
-    from pm5dyn_ros.core.model import Model
 
 #: Model values in the order of the ``P_*`` offsets in ``_kernel.c``: (name, doubles).
 PARAMETER_LAYOUT: Tuple[Tuple[str, int], ...] = (
@@ -104,8 +101,11 @@ def backend() -> str:
     return 'python' if COMPILED is None else 'compiled'
 
 
-def pack_model(model: 'Model') -> bytes:
-    """Return the model's values as PARAMETER_COUNT native doubles (PARAMETER_LAYOUT)."""
+def pack_model(model: Any) -> bytes:
+    """Return a ``Model``'s values as PARAMETER_COUNT native doubles (PARAMETER_LAYOUT).
+
+    ``Model`` calls this once, on construction (``Model.kernel_parameters``).
+    """
     values = []
     for name, size in PARAMETER_LAYOUT:
         obj: object = model
