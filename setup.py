@@ -11,7 +11,8 @@
 # WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
 # See the License for the specific language governing permissions and
 # limitations under the License.
-"""ament_python build of pm5dyn_ros; also installs with plain ``pip install .``.
+"""
+ament_python build of pm5dyn_ros; also installs with plain ``pip install .``.
 
 The dynamics kernel ``pm5dyn_ros/core/_kernel.c`` is an optional C extension: where no C
 compiler or Python headers exist, the build goes on and the package runs the Python
@@ -54,11 +55,12 @@ setup(
     extras_require={'test': ['pytest']},
     entry_points={
         'console_scripts': [
-            'pm5dyn-trajectory = pm5dyn_ros.trajectory_cli:entry',
-            'pm5dyn-replay = pm5dyn_ros.replay_cli:entry',
-            'pm5dyn-paper = pm5dyn_ros.paper_cli:entry',
-            'dynamics_node = pm5dyn_ros.dynamics_node:main',
-            'trajectory_publisher = pm5dyn_ros.trajectory_publisher:main',
+            'pm5dyn-trajectory = pm5dyn_ros.offline.cli.trajectory:entry',
+            'pm5dyn-replay = pm5dyn_ros.offline.cli.replay:entry',
+            'pm5dyn-paper = pm5dyn_ros.offline.cli.paper:entry',
+            'dynamics_node = pm5dyn_ros.node.dynamics_node:main',
+            'pm5dyn-closedloop = pm5dyn_ros.offline.cli.closedloop:entry',
+            'trajectory_publisher = pm5dyn_ros.node.trajectory_publisher:main',
         ],
     },
 )

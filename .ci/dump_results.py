@@ -11,7 +11,8 @@
 # WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
 # See the License for the specific language governing permissions and
 # limitations under the License.
-"""Dump the core's results on fixed states, or compare two dumps.
+"""
+Dump the core's results on fixed states, or compare two dumps.
 
 CI compares numpy versions, and the kernel against the Python implementation.
 """
@@ -20,7 +21,6 @@ import argparse
 import sys
 
 import numpy as np
-
 from pm5dyn_ros.core import default_model, inverse_dynamics, inverse_dynamics_batch
 from pm5dyn_ros.paper import circle_trajectory, LOAD_CASES
 

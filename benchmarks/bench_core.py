@@ -11,7 +11,8 @@
 # WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
 # See the License for the specific language governing permissions and
 # limitations under the License.
-"""Benchmark the dynamics core against the independent reference, side by side.
+"""
+Benchmark the dynamics core against the independent reference, side by side.
 
 Prints single-sample latency (p50/p99) and batch throughput for the core
 (``inverse_dynamics`` and ``inverse_dynamics_batch``) and for the Newton-Euler reference
@@ -31,13 +32,10 @@ import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', 'test'))
 
-import reference_dynamics as rd  # noqa: E402
-
 from pm5dyn_ros.core import (  # noqa: E402
-
-    default_model, inverse_dynamics, inverse_dynamics_batch, kernel
-
+    default_model, inverse_dynamics, inverse_dynamics_batch, kernel,
 )
+import reference_dynamics as rd  # noqa: E402
 
 CONFIG = os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', 'config',
                       'pm5dyn.yaml')

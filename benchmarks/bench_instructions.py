@@ -11,7 +11,8 @@
 # WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
 # See the License for the specific language governing permissions and
 # limitations under the License.
-"""Instructions per sample of the hot paths, counted by valgrind (repeatable timing).
+"""
+Instructions per sample of the hot paths, counted by valgrind (repeatable timing).
 
 Wall-clock figures on a shared machine move by tens of percent between runs; instruction
 counts from ``valgrind --tool=callgrind`` repeat exactly (with OPENBLAS_NUM_THREADS=1 and
@@ -33,19 +34,25 @@ import sys
 import tempfile
 
 #: Child program: setup, then ``n`` calls of one path. argv: path name, n, largest n.
-CHILD = r'''
+CHILD = r"""
 import sys
 import numpy as np
 from pm5dyn_ros import paper
-from pm5dyn_ros.core import inverse_dynamics, inverse_dynamics_batch, Model
-from pm5dyn_ros.messages import (
-    MessageTypes, task_messages, task_trajectory_message, wrench_message,
-)
-from pm5dyn_ros.pipeline import DynamicsProcessor, PipelineConfig
+from pm5dyn_ros.codec import topics
+from pm5dyn_ros.codec.builders import task_messages, task_trajectory_message, wrench_message
+from pm5dyn_ros.codec.message_classes import MessageTypes
+from pm5dyn_ros.core import default_model, inverse_dynamics, inverse_dynamics_batch
+from pm5dyn_ros.offline.bagio import jazzy_typestore
+from pm5dyn_ros.pipeline import PipelineConfig
+from pm5dyn_ros.pipeline.wire import WireProcessor
 path, n = sys.argv[1], int(sys.argv[2])
 model = default_model()
-x, xd, xdd = paper.circle_trajectory(np.arange(305) / 1000.0)
+x, xd, xdd = paper.circle_trajectory(np.arange(405) / 1000.0)
 load = paper.LOAD_CASES['b']
+store = jazzy_typestore()
+types = MessageTypes.from_rosbags(store)
+raw = lambda m: bytes(store.serialize_cdr(m, m.__msgtype__))
+wrench = raw(wrench_message(types, 0, 'platform', load.force, load.moment))
 if path == 'core':
     rows = [(model, x[i].tolist(), xd[i].tolist(), xdd[i].tolist(), load.force,
              load.moment) for i in range(305)]
@@ -56,28 +63,26 @@ elif path == 'core100':
     for i in range(n + 1):
         inverse_dynamics_batch(model, x[:100], xd[:100], xdd[:100], force, moment)
 elif path in ('point', 'chunk'):
-    types = MessageTypes.from_rosbags()
     size = 1 if path == 'point' else 100
     tfs = np.arange(size) * 10**6
-    msgs = [task_trajectory_message(types, model, i * 10**8, 'base', 'platform', tfs,
-                                    x[i:i + size], xd[i:i + size], xdd[i:i + size])
+    msgs = [raw(task_trajectory_message(types, model, i * 10**8, 'base', 'platform', tfs,
+                                        x[i:i + size], xd[i:i + size], xdd[i:i + size]))
             for i in range(int(sys.argv[3]) + 1)]  # the same setup for every n
-    proc = DynamicsProcessor(model, PipelineConfig(wrench_timeout=1e6), types)
-    proc.add_wrench(wrench_message(types, 0, 'platform', load.force, load.moment))
+    wire = WireProcessor(model, PipelineConfig(wrench_timeout=1e6))
+    wire.handle(topics.EXTERNAL_WRENCH, wrench)
     for msg in msgs[:n + 1]:  # the first one warms up (lazy imports, caches) in both runs
-        proc.add_trajectory(msg)
+        wire.handle(topics.DESIRED_TRAJECTORY, msg)
 else:
-    types = MessageTypes.from_rosbags()
-    msgs = [(wrench_message(types, i * 10**6, 'platform', load.force, load.moment),)
-            + task_messages(types, model, i * 10**6, 'base', x[i], xd[i], xdd[i])
+    names = (topics.EXTERNAL_WRENCH,) + topics.MOTION_INPUTS
+    msgs = [(raw(wrench_message(types, i * 10**6, 'platform', load.force, load.moment)),)
+            + tuple(map(raw, task_messages(types, model, i * 10**6, 'base', x[i], xd[i],
+                                           xdd[i])))
             for i in range(305)]
-    proc = DynamicsProcessor(model, PipelineConfig(), types)
-    for w, p, t, a in msgs[:n]:
-        proc.add_wrench(w)
-        proc.add_pose(p)
-        proc.add_twist(t)
-        proc.add_accel(a)
-'''
+    wire = WireProcessor(model, PipelineConfig())
+    for sample in msgs[:n]:
+        for name, data in zip(names, sample):
+            wire.handle(name, data)
+"""
 
 
 def count(path: str, n: int, script: str, most: int) -> int:
@@ -110,7 +115,7 @@ def main() -> int:
     try:
         for path, label, points in (
                 ('core', 'core inverse_dynamics, one sample', 1),
-                ('pipeline', 'node path, messages in -> messages out', 1),
+                ('pipeline', 'node path, bytes in -> bytes out', 1),
                 ('point', 'one-point desired_trajectory message', 1),
                 ('core100', 'core inverse_dynamics_batch(100), per point', 100),
                 ('chunk', '100-point desired_trajectory, per point', 100)):

@@ -11,149 +11,130 @@
 # WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
 # See the License for the specific language governing permissions and
 # limitations under the License.
-"""Per-sample cost of the node's path without rclpy: input messages -> output messages.
+"""
+Cost of the node's message path without rclpy: the objects path and the bytes path.
 
-Feeds the paper's circle (load case b, wrench on its own topic) as rosbags Jazzy
-messages through ``DynamicsProcessor`` -- conversion and validation of the three motion
-messages and the wrench, stamp pairing, projection, yaw check, inverse dynamics, output
-messages -- and prints p50/p99/max per sample, plus the core's ``inverse_dynamics`` alone
-for comparison. Then the desired_trajectory input: one-point MultiDOFJointTrajectory
-messages in -> JointTrajectory + constraint-torque trajectory out (p50/p99 per message,
-goal <= 100 us p99), and 100-point chunks (one batch call; us per point, goal <= 3),
-beside the core's ``inverse_dynamics_batch`` alone on the same 100 points; the
-difference of the p50s estimates the part outside the core (conversion, validation,
-projection, rules, output messages).
-Run: ``python3 benchmarks/bench_pipeline.py [samples]``. Not a test.
+The paper's circle (load case b, the wrench on its own topic) goes through the node's
+rules twice, timed per input in one run:
+
+* the objects path: rosbags Jazzy message objects into ``MessageProcessor``, output
+  message objects out (what the node cost when rclpy handed it objects);
+* the bytes path: serialized CDR bytes into ``WireProcessor.handle``, serialized output
+  bytes out: exactly what the rclpy node runs per callback (decode, rules, kernel,
+  encode), so the figure is the node's own cost above rclpy's raw transport.
+
+Three inputs: a three-topic sample (wrench, pose, twist, accel in; four outputs), a
+one-point desired_trajectory message (two outputs), and 100-point chunks (per point).
+Goals (issue 12): three-topic <= 15 us p50, one point <= 12 us p50, chunk <= 1.5 us per
+point. Run: ``python3 benchmarks/bench_pipeline.py [samples]``. Not a test.
 """
 
 import sys
 import time
+from typing import Callable, List, Sequence
 
 import numpy as np
-
 from pm5dyn_ros import paper
-from pm5dyn_ros.core import default_model, inverse_dynamics, inverse_dynamics_batch, Model
-from pm5dyn_ros.messages import (
-    MessageTypes, task_messages, task_trajectory_message, wrench_message,
-)
-from pm5dyn_ros.pipeline import DynamicsProcessor, PipelineConfig
+from pm5dyn_ros.codec import topics
+from pm5dyn_ros.codec.builders import task_messages, task_trajectory_message, wrench_message
+from pm5dyn_ros.codec.message_classes import MessageTypes
+from pm5dyn_ros.core import default_model, kernel
+from pm5dyn_ros.offline.bagio import jazzy_typestore
+from pm5dyn_ros.pipeline import MessageProcessor, PipelineConfig
+from pm5dyn_ros.pipeline.wire import WireProcessor
 
-GOAL_P99_US = 150.0
-GOAL_POINT_P99_US = 100.0
-GOAL_CHUNK_US_PER_POINT = 3.0
+GOALS_US = {'three-topic sample': 15.0, 'one-point trajectory': 12.0, '100-point chunk': 1.5}
 CHUNK = 100
+TYPESTORE = jazzy_typestore()
 
 
-def _percentiles(ns: np.ndarray) -> str:
-    us = ns / 1e3
-    p50, p99 = np.percentile(us, (50, 99))
-    return f'p50 {p50:7.1f} us   p99 {p99:7.1f} us   max {us.max():8.1f} us'
+def _bytes(msg) -> bytes:
+    return bytes(TYPESTORE.serialize_cdr(msg, msg.__msgtype__))
 
 
-def main(n: int = 5000) -> float:
-    """Run the benchmark over ``n`` samples; print and return the pipeline's p99 (us)."""
-    types = MessageTypes.from_rosbags()
-    model = default_model()
-    times = np.arange(n) / 1000.0
-    x, xd, xdd = paper.circle_trajectory(times)
-    load = paper.LOAD_CASES['b']
-    inputs = []
-    for i, t in enumerate(times):
-        stamp = int(round(t * 1e9))
-        inputs.append((wrench_message(types, stamp, 'platform', load.force, load.moment),)
-                      + task_messages(types, model, stamp, 'base', x[i], xd[i], xdd[i]))
-    for trajectory in (False, True):
-        proc = DynamicsProcessor(model, PipelineConfig(publish_joint_trajectory=trajectory),
-                                 types)
-        cost = np.empty(n, dtype=np.int64)
-        for i, (wrench, pose, twist, accel) in enumerate(inputs):
-            start = time.perf_counter_ns()
-            proc.add_wrench(wrench)
-            proc.add_pose(pose)
-            proc.add_twist(twist)
-            out = proc.add_accel(accel)
-            cost[i] = time.perf_counter_ns() - start
-            assert out is not None and out.outputs is not None, out
-        label = 'messages -> outputs' + (' + joint_trajectory' if trajectory else '')
-        print(f'{label:42s} {_percentiles(cost[100:])}')
-        if not trajectory:
-            p99 = float(np.percentile(cost[100:], 99)) / 1e3
-    core = np.empty(n, dtype=np.int64)
-    for i in range(n):
+def _time(calls: Sequence[Callable[[], object]], per: int = 1) -> np.ndarray:
+    """Return the cost (us) of each call divided by ``per``, after 50 warm-up calls."""
+    for call in calls[:50]:
+        call()
+    cost = np.empty(len(calls) - 50)
+    for k, call in enumerate(calls[50:]):
         start = time.perf_counter_ns()
-        inverse_dynamics(model, x[i], xd[i], xdd[i], load.force, load.moment)
-        core[i] = time.perf_counter_ns() - start
-    print(f'{"core inverse_dynamics alone":42s} {_percentiles(core[100:])}')
-    verdict = 'meets' if p99 <= GOAL_P99_US else 'misses'
-    print(f'pipeline p99 {p99:.1f} us {verdict} the {GOAL_P99_US:g} us goal')
-    bench_trajectory(types, model, n)
-    return p99
+        call()
+        cost[k] = (time.perf_counter_ns() - start) / 1e3 / per
+    return cost
 
 
-def bench_trajectory(types: MessageTypes, model: Model, n: int) -> None:
-    """Time the desired_trajectory input: one-point messages and 100-point chunks."""
+def _row(label: str, objects: np.ndarray, wire: np.ndarray, unit: str = 'us') -> None:
+    o50, o99 = np.percentile(objects, (50, 99))
+    w50, w99 = np.percentile(wire, (50, 99))
+    goal = GOALS_US[label]
+    print(f'| {label} | {o50:.2f} / {o99:.2f} | {w50:.2f} / {w99:.2f} | {o50 / w50:.1f}x | '
+          f'{goal:g} {unit} p50: {"met" if w50 <= goal else "missed"} |')
+
+
+def main(n: int = 3000) -> None:
+    """Time ``n`` samples of each input on both paths and print a Markdown table."""
+    types = MessageTypes.from_rosbags(TYPESTORE)
+    model = default_model()
     load = paper.LOAD_CASES['b']
-    times = np.arange(n) / 1000.0
+    times = np.arange(n + 50) / 1000.0
     x, xd, xdd = paper.circle_trajectory(times)
     stamps = np.round(times * 1e9).astype(np.int64)
-    points = [task_trajectory_message(types, model, int(stamps[i]), 'base', 'platform', [0],
-                                      x[i:i + 1], xd[i:i + 1], xdd[i:i + 1])
-              for i in range(n)]
-    proc = DynamicsProcessor(model, PipelineConfig(), types)
-    proc.add_wrench(wrench_message(types, 0, 'platform', load.force, load.moment))
-    cost = np.empty(n, dtype=np.int64)
-    for i, msg in enumerate(points):
-        if i % 50 == 0:  # keep the wrench fresh, as a live wrench stream would
-            proc.add_wrench(wrench_message(types, int(stamps[i]), 'platform', load.force,
-                                           load.moment))
-        start = time.perf_counter_ns()
-        out = proc.add_trajectory(msg)
-        cost[i] = time.perf_counter_ns() - start
-        assert out.outputs is not None, out.rejections
-    p99 = float(np.percentile(cost[100:], 99)) / 1e3
-    print(f'{"one-point trajectory -> outputs":42s} {_percentiles(cost[100:])}')
-    core = np.empty(n, dtype=np.int64)
-    for i in range(n):
-        start = time.perf_counter_ns()
-        inverse_dynamics(model, x[i], xd[i], xdd[i], load.force, load.moment)
-        core[i] = time.perf_counter_ns() - start
-    outside = (np.percentile(cost[100:], 50) - np.percentile(core[100:], 50)) / 1e3
-    print(f'{"  outside the core (p50 difference)":42s} p50 {outside:7.1f} us')
-    chunks = max(n // CHUNK, 2)
-    times = np.arange(CHUNK * chunks) / 1000.0
-    x, xd, xdd = paper.circle_trajectory(times)
-    tfs = (np.arange(CHUNK * chunks) % CHUNK).astype(np.int64) * 1_000_000
-    msgs = [task_trajectory_message(types, model, k * CHUNK * 1_000_000, 'base', 'platform',
-                                    tfs[k * CHUNK:(k + 1) * CHUNK], x[k * CHUNK:(k + 1) * CHUNK],
-                                    xd[k * CHUNK:(k + 1) * CHUNK],
-                                    xdd[k * CHUNK:(k + 1) * CHUNK])
-            for k in range(chunks)]
-    proc = DynamicsProcessor(model, PipelineConfig(wrench_timeout=1e6), types)
-    proc.add_wrench(wrench_message(types, 0, 'platform', load.force, load.moment))
-    per_point = np.empty(chunks)
-    core = np.empty(chunks)
-    force, moment = np.tile(load.force, (CHUNK, 1)), np.tile(load.moment, (CHUNK, 1))
-    for k, msg in enumerate(msgs):
-        start = time.perf_counter_ns()
-        out = proc.add_trajectory(msg)
-        per_point[k] = (time.perf_counter_ns() - start) / 1e3 / CHUNK
-        assert out.outputs is not None and len(out.published) == CHUNK, out.rejections
-        rows = slice(k * CHUNK, (k + 1) * CHUNK)
-        start = time.perf_counter_ns()
-        inverse_dynamics_batch(model, x[rows], xd[rows], xdd[rows], force, moment)
-        core[k] = (time.perf_counter_ns() - start) / 1e3 / CHUNK
-    c50, cmin = np.percentile(per_point, 50), per_point.min()
-    print(f'{f"{CHUNK}-point chunk -> outputs":42s} p50 {c50:7.2f} us/point   '
-          f'min {cmin:7.2f} us/point   ({chunks} chunks)')
-    print(f'{f"core inverse_dynamics_batch({CHUNK}) alone":42s} '
-          f'p50 {np.percentile(core, 50):7.2f} us/point   min {core.min():7.2f} us/point')
-    print(f'{"  outside the core (p50 difference)":42s} '
-          f'p50 {c50 - np.percentile(core, 50):7.2f} us/point')
-    for label, value, goal, unit in (('one-point p99', p99, GOAL_POINT_P99_US, 'us'),
-                                     ('chunk p50', c50, GOAL_CHUNK_US_PER_POINT, 'us/point')):
-        verdict = 'meets' if value <= goal else 'misses'
-        print(f'{label} {value:.2f} {unit} {verdict} the {goal:g} {unit} goal')
+    samples: List[tuple] = []
+    for i, stamp in enumerate(stamps.tolist()):
+        samples.append((wrench_message(types, stamp, 'platform', load.force, load.moment),)
+                       + task_messages(types, model, stamp, 'base', x[i], xd[i], xdd[i]))
+    raw = [tuple(_bytes(m) for m in s) for s in samples]
+    names = (topics.EXTERNAL_WRENCH,) + topics.MOTION_INPUTS
+
+    proc = MessageProcessor(model, PipelineConfig(), types)
+
+    def objects_sample(s: tuple) -> None:
+        proc.add_wrench(s[0])
+        proc.add_pose(s[1])
+        proc.add_twist(s[2])
+        assert proc.add_accel(s[3]).outputs is not None
+
+    wire = WireProcessor(model, PipelineConfig())
+
+    def wire_sample(r: tuple) -> None:
+        for name, data in zip(names, r):
+            out = wire.handle(name, data)
+        assert len(out) == 4
+
+    print(f'dynamics: {kernel.backend()}; {n} samples per input; cost p50 / p99\n')
+    print('| input | objects path (us) | bytes path (us) | ratio | goal |')
+    print('|---|---|---|---|---|')
+    _row('three-topic sample', _time([lambda s=s: objects_sample(s) for s in samples]),
+         _time([lambda r=r: wire_sample(r) for r in raw]))
+
+    point_msgs = [task_trajectory_message(types, model, int(stamps[i]), 'base', 'platform',
+                                          [0], x[i:i + 1], xd[i:i + 1], xdd[i:i + 1])
+                  for i in range(n + 50)]
+    config = PipelineConfig(wrench_timeout=1e6)
+    proc = MessageProcessor(model, config, types)
+    proc.add_wrench(samples[0][0])
+    wire = WireProcessor(model, config)
+    wire.handle(topics.EXTERNAL_WRENCH, raw[0][0])
+    point_raw = [_bytes(m) for m in point_msgs]
+    _row('one-point trajectory',
+         _time([lambda m=m: proc.add_trajectory(m) for m in point_msgs]),
+         _time([lambda d=d: wire.handle(topics.DESIRED_TRAJECTORY, d) for d in point_raw]))
+
+    chunks = max(n // 20, 60)
+    t = np.arange(CHUNK) / 1000.0
+    tfs = np.round(t * 1e9).astype(np.int64)
+    chunk_msgs = []
+    for k in range(chunks):
+        cx, cxd, cxdd = paper.circle_trajectory(t + k * CHUNK / 1000.0)
+        chunk_msgs.append(task_trajectory_message(types, model, k * CHUNK * 1_000_000, 'base',
+                                                  'platform', tfs, cx, cxd, cxdd))
+    chunk_raw = [_bytes(m) for m in chunk_msgs]
+    _row('100-point chunk',
+         _time([lambda m=m: proc.add_trajectory(m) for m in chunk_msgs], CHUNK),
+         _time([lambda d=d: wire.handle(topics.DESIRED_TRAJECTORY, d) for d in chunk_raw],
+               CHUNK), 'us/point')
 
 
 if __name__ == '__main__':
-    main(int(sys.argv[1]) if len(sys.argv) > 1 else 5000)
+    main(int(sys.argv[1]) if len(sys.argv) > 1 else 3000)

@@ -11,7 +11,8 @@
 # WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
 # See the License for the specific language governing permissions and
 # limitations under the License.
-"""Replay speed: a 10-minute 1 kHz paper-trajectory bag (600 000 samples) through replay.
+"""
+Replay speed: a 10-minute 1 kHz paper-trajectory bag (600 000 samples) through replay.
 
 Run from the repository root: ``python3 benchmarks/bench_replay.py [--duration 600]``.
 Writing the input bag is not timed; the replay is timed with an output bag, and again
@@ -30,9 +31,9 @@ import time
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from pm5dyn_ros.bagio import Storage  # noqa: E402
-from pm5dyn_ros.replay import replay, ReplayOptions, ReplayOutputs  # noqa: E402
-from pm5dyn_ros.trajectory import TrajectoryOptions, write_trajectory_bag  # noqa: E402
+from pm5dyn_ros.offline.bagio import Storage  # noqa: E402
+from pm5dyn_ros.offline.input_bag import TrajectoryOptions, write_trajectory_bag  # noqa: E402
+from pm5dyn_ros.offline.replay import replay, ReplayOptions, ReplayOutputs  # noqa: E402
 
 
 def size_mb(path: Path) -> float:

@@ -11,7 +11,8 @@
 # WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
 # See the License for the specific language governing permissions and
 # limitations under the License.
-"""The whole chain: the paper's circle (trajectory_publisher) into the dynamics node.
+"""
+The whole chain: the paper's circle (trajectory_publisher) into the dynamics node.
 
 ``ros2 launch pm5dyn_ros demo.launch.py load_case:=b rate:=1000.0``
 (``mode:=trajectory chunk_size:=10`` streams MultiDOFJointTrajectory chunks instead); watch

@@ -11,7 +11,8 @@
 # WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
 # See the License for the specific language governing permissions and
 # limitations under the License.
-"""Launch the dynamics node with a params file, a namespace and the forces remap.
+"""
+Launch the dynamics node with a params file, a namespace and the forces remap.
 
 ``ros2 launch pm5dyn_ros dynamics.launch.py forces_topic:=/effort_controller/commands``
 feeds a ros2_control forward-command / joint-group-effort controller directly.

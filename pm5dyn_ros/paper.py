@@ -46,7 +46,8 @@ LOAD_CASES: Dict[str, LoadCase] = {
 
 
 def circle_trajectory(t: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Return x, xd, xdd (each (N, 5)) of the paper's circle at times t (s).
+    """
+    Return x, xd, xdd (each (N, 5)) of the paper's circle at times t (s).
 
     X = 0.15 cos 2t, Y = 0.15 sin 2t, Z = 0.98, alpha = beta = 0 (counter-clockwise).
     """

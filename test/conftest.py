@@ -14,19 +14,15 @@
 """Shared fixtures: the default model, the independent reference, random valid states."""
 
 import os
-import sys
 from typing import Iterator, Tuple
 
 import numpy as np
+from pm5dyn_ros.core import default_model, kernel, Model
 import pytest
+import reference_dynamics
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-sys.path.insert(0, HERE)
 CONFIG = os.path.join(HERE, '..', 'config', 'pm5dyn.yaml')
-
-import reference_dynamics  # noqa: E402
-
-from pm5dyn_ros.core import default_model, kernel, Model  # noqa: E402
 
 State = Tuple[np.ndarray, np.ndarray, np.ndarray]
 

@@ -21,7 +21,8 @@ from typing import List
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def run_module(module: str, *args: object) -> subprocess.CompletedProcess:
-    """Run ``python3 -m pm5dyn_ros.<module> args`` from the repository root."""
-    cmd: List[str] = [sys.executable, '-m', f'pm5dyn_ros.{module}', *map(str, args)]
+def run_module(tool: str, *args: object) -> subprocess.CompletedProcess:
+    """Run ``python3 -m pm5dyn_ros.offline.cli.<tool> args`` from the repository root."""
+    cmd: List[str] = [sys.executable, '-m', f'pm5dyn_ros.offline.cli.{tool}',
+                      *map(str, args)]
     return subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=300)

@@ -11,7 +11,8 @@
 # WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
 # See the License for the specific language governing permissions and
 # limitations under the License.
-"""Independent reference (test oracle) for the 4-UPS-UPU inverse dynamics.
+"""
+Independent reference (test oracle) for the 4-UPS-UPU inverse dynamics.
 
 This module deliberately shares no code with ``pm5dyn_ros``. It follows the contract in
 ``MECHANISM.md`` and computes, for one sample (x, xd, xdd):
@@ -437,7 +438,8 @@ def _perp_basis(a: np.ndarray) -> np.ndarray:
 def reference_inverse_dynamics(model: Dict[str, Any], x: ArrayLike, xd: ArrayLike,
                                xdd: ArrayLike, force_B: ArrayLike = (0.0, 0.0, 0.0),
                                moment_B: ArrayLike = (0.0, 0.0, 0.0)) -> Dict[str, Any]:
-    """Inverse dynamics of one sample by Newton-Euler of every body (spec sections 4-6).
+    """
+    Inverse dynamics of one sample by Newton-Euler of every body (spec sections 4-6).
 
     ``force_B`` / ``moment_B``: external wrench on the platform in {B}, moment about O_B.
     """

@@ -13,21 +13,16 @@
 # limitations under the License.
 """pm5dyn-trajectory -> pm5dyn-replay -> output bag, compared with the batch core."""
 
-import os
 from pathlib import Path
-import sys
 
 import numpy as np
+from offline_helpers import run_module
+from pm5dyn_ros.codec.stamps import stamp_to_ns
+from pm5dyn_ros.core import default_model, inverse_dynamics_batch, WrenchFrame
+from pm5dyn_ros.offline.bagio import BagReader
+from pm5dyn_ros.paper import circle_trajectory, LOAD_CASES, sample_times
 import pytest
 
-from pm5dyn_ros.bagio import BagReader
-from pm5dyn_ros.core import default_model, inverse_dynamics_batch, WrenchFrame
-from pm5dyn_ros.messages import stamp_to_ns
-from pm5dyn_ros.paper import circle_trajectory, LOAD_CASES, sample_times
-
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-
-from offline_helpers import run_module  # noqa: E402
 
 RATE = 200.0
 START = 1.0
@@ -46,10 +41,10 @@ def read_outputs(bag: Path) -> dict:
 @pytest.mark.parametrize('case', ['a', 'b'])
 def test_round_trip_matches_batch_core(tmp_path: Path, storage: str, case: str) -> None:
     in_bag, out_bag = tmp_path / 'in', tmp_path / 'out'
-    r = run_module('trajectory_cli', in_bag, '--case', case, '--rate', RATE,
+    r = run_module('trajectory', in_bag, '--case', case, '--rate', RATE,
                    '--storage', storage)
     assert r.returncode == 0, r.stderr
-    r = run_module('replay_cli', in_bag, '-o', out_bag)
+    r = run_module('replay', in_bag, '-o', out_bag)
     assert r.returncode == 0, r.stderr
     assert (out_bag / 'metadata.yaml').is_file()
     t = sample_times(RATE)
@@ -84,9 +79,9 @@ def test_round_trip_matches_batch_core(tmp_path: Path, storage: str, case: str) 
 
 def test_replay_is_deterministic(tmp_path: Path) -> None:
     in_bag = tmp_path / 'in'
-    assert run_module('trajectory_cli', in_bag, '--case', 'c', '--rate', RATE).returncode == 0
+    assert run_module('trajectory', in_bag, '--case', 'c', '--rate', RATE).returncode == 0
     for k in (1, 2):
-        r = run_module('replay_cli', in_bag, '-o', tmp_path / f'out{k}', '--csv',
+        r = run_module('replay', in_bag, '-o', tmp_path / f'out{k}', '--csv',
                        tmp_path / f'{k}.csv')
         assert r.returncode == 0, r.stderr
     assert (tmp_path / '1.csv').read_bytes() == (tmp_path / '2.csv').read_bytes()
@@ -99,12 +94,12 @@ def test_replay_is_deterministic(tmp_path: Path) -> None:
 def test_truncated_bag_keeps_what_was_computed(tmp_path: Path) -> None:
     in_bag = tmp_path / 'in'
     # long enough for several 1 MiB mcap chunks, so the cut leaves whole chunks before it
-    r = run_module('trajectory_cli', in_bag, '--case', 'a', '--duration', 12.0)
+    r = run_module('trajectory', in_bag, '--case', 'a', '--duration', 12.0)
     assert r.returncode == 0, r.stderr
     mcap = next(in_bag.glob('*.mcap'))
     data = mcap.read_bytes()
     mcap.write_bytes(data[:len(data) // 2])
-    r = run_module('replay_cli', in_bag, '-o', tmp_path / 'out', '--csv', tmp_path / 'o.csv')
+    r = run_module('replay', in_bag, '-o', tmp_path / 'out', '--csv', tmp_path / 'o.csv')
     assert r.returncode == 4
     assert 'corrupt or truncated' in r.stderr and 'messages were read' in r.stderr
     assert 'Traceback' not in r.stderr
@@ -115,10 +110,10 @@ def test_truncated_bag_keeps_what_was_computed(tmp_path: Path) -> None:
 
 
 def test_bad_samples_are_rejected_and_the_rest_computed(tmp_path: Path) -> None:
-    from pm5dyn_ros.bagio import BagWriter, Storage
-    from pm5dyn_ros.replay import replay, ReplayOptions, ReplayOutputs
+    from pm5dyn_ros.offline.bagio import BagWriter, Storage
+    from pm5dyn_ros.offline.replay import replay, ReplayOptions, ReplayOutputs
     src, bad = tmp_path / 'in', tmp_path / 'bad'
-    assert run_module('trajectory_cli', src, '--case', 'a', '--rate', RATE).returncode == 0
+    assert run_module('trajectory', src, '--case', 'a', '--rate', RATE).returncode == 0
     with BagReader(src) as reader, BagWriter(bad, Storage.MCAP) as writer:
         for topic, msgtype in reader.topics().items():
             writer.add_topic(topic, msgtype)
@@ -135,10 +130,10 @@ def test_bad_samples_are_rejected_and_the_rest_computed(tmp_path: Path) -> None:
             writer.write(m.topic, m.time_ns, m.msg)
     summary = replay(bad, ReplayOptions(), ReplayOutputs(csv=tmp_path / 'o.csv'))
     n = len(sample_times(RATE))
-    assert summary.paired == n
+    assert summary.counts.paired == n
     assert summary.rejected_total == 3
-    assert summary.computed == n - 3
-    assert summary.rejected['stroke_limit'] == 1
+    assert summary.counts.computed == n - 3
+    assert summary.counts.rejected['stroke_limit'] == 1
     assert len((tmp_path / 'o.csv').read_text().splitlines()) == n - 3 + 1
 
 
@@ -147,13 +142,13 @@ def test_bad_samples_are_rejected_and_the_rest_computed(tmp_path: Path) -> None:
 def test_trajectory_mode_round_trip_matches_batch_core(tmp_path: Path, storage: str,
                                                        chunk: int) -> None:
     in_bag, out_bag = tmp_path / 'in', tmp_path / 'out'
-    r = run_module('trajectory_cli', in_bag, '--case', 'b', '--rate', RATE, '--storage',
+    r = run_module('trajectory', in_bag, '--case', 'b', '--rate', RATE, '--storage',
                    storage, '--mode', 'trajectory', '--chunk', chunk)
     assert r.returncode == 0, r.stderr
     with BagReader(in_bag) as reader:
         assert reader.storage.value == storage
         assert sorted(reader.topics()) == ['/desired_trajectory', '/external_wrench']
-    r = run_module('replay_cli', in_bag, '-o', out_bag, '--csv', tmp_path / 'o.csv')
+    r = run_module('replay', in_bag, '-o', out_bag, '--csv', tmp_path / 'o.csv')
     assert r.returncode == 0, r.stderr
     t = sample_times(RATE)
     n = len(t)

@@ -13,24 +13,18 @@
 # limitations under the License.
 """Every user-error path of the offline commands: message, exit code, no traceback."""
 
-import os
 from pathlib import Path
-import sys
 
+from offline_helpers import run_module
+from pm5dyn_ros.offline.bagio import BagWriter, Storage
+from pm5dyn_ros.offline.cli.common import ExitCode
 import pytest
-
-from pm5dyn_ros.bagio import BagWriter, Storage
-from pm5dyn_ros.cli import ExitCode
-
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-
-from offline_helpers import run_module  # noqa: E402
 
 
 @pytest.fixture(scope='module')
 def good_bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
     bag = tmp_path_factory.mktemp('bags') / 'good'
-    r = run_module('trajectory_cli', bag, '--case', 'a', '--rate', 50)
+    r = run_module('trajectory', bag, '--case', 'a', '--rate', 50)
     assert r.returncode == 0, r.stderr
     return bag
 
@@ -43,14 +37,14 @@ def check(r, code: int, *words: str) -> None:
 
 
 def test_replay_missing_path(tmp_path: Path) -> None:
-    check(run_module('replay_cli', tmp_path / 'nope'), ExitCode.INPUT, 'does not exist')
+    check(run_module('replay', tmp_path / 'nope'), ExitCode.INPUT, 'does not exist')
 
 
 def test_replay_not_a_bag(tmp_path: Path) -> None:
     (tmp_path / 'notes.txt').write_text('hello')
-    check(run_module('replay_cli', tmp_path / 'notes.txt'), ExitCode.INPUT,
+    check(run_module('replay', tmp_path / 'notes.txt'), ExitCode.INPUT,
           'is not a rosbag2 bag')
-    check(run_module('replay_cli', tmp_path), ExitCode.INPUT, 'is not a rosbag2 bag')
+    check(run_module('replay', tmp_path), ExitCode.INPUT, 'is not a rosbag2 bag')
 
 
 def test_replay_corrupt_bag(tmp_path: Path, good_bag: Path) -> None:
@@ -58,14 +52,14 @@ def test_replay_corrupt_bag(tmp_path: Path, good_bag: Path) -> None:
     bag.mkdir()
     (bag / 'metadata.yaml').write_text((good_bag / 'metadata.yaml').read_text())
     (bag / 'good.mcap').write_bytes(b'\x89MCAP0\r\n' + b'\x00garbage' * 50)
-    check(run_module('replay_cli', bag, '--no-bag'), ExitCode.CORRUPT, 'corrupt or truncated')
+    check(run_module('replay', bag, '--no-bag'), ExitCode.CORRUPT, 'corrupt or truncated')
 
 
 def test_replay_missing_topic(tmp_path: Path) -> None:
     bag = tmp_path / 'pose_only'
     with BagWriter(bag, Storage.MCAP) as w:
         w.add_topic('/desired_pose', 'geometry_msgs/msg/PoseStamped')
-    check(run_module('replay_cli', bag, '--no-bag'), ExitCode.INPUT,
+    check(run_module('replay', bag, '--no-bag'), ExitCode.INPUT,
           'has no topic /desired_twist, /desired_accel', '/desired_pose')
 
 
@@ -75,31 +69,31 @@ def test_replay_wrong_message_type(tmp_path: Path) -> None:
         w.add_topic('/desired_pose', 'geometry_msgs/msg/PoseStamped')
         w.add_topic('/desired_twist', 'geometry_msgs/msg/TwistStamped')
         w.add_topic('/desired_accel', 'geometry_msgs/msg/TwistStamped')
-    check(run_module('replay_cli', bag, '--no-bag'), ExitCode.INPUT,
+    check(run_module('replay', bag, '--no-bag'), ExitCode.INPUT,
           'topic /desired_accel has type geometry_msgs/msg/TwistStamped, '
           'expected geometry_msgs/msg/AccelStamped')
 
 
 def test_replay_bad_remap(good_bag: Path) -> None:
-    check(run_module('replay_cli', good_bag, '--topics', 'desired_pose=/x'), ExitCode.USAGE,
+    check(run_module('replay', good_bag, '--topics', 'desired_pose=/x'), ExitCode.USAGE,
           'expected NAME:=/bag/topic')
-    check(run_module('replay_cli', good_bag, '--topics', 'nope:=/x'), ExitCode.USAGE,
+    check(run_module('replay', good_bag, '--topics', 'nope:=/x'), ExitCode.USAGE,
           "unknown topic 'nope'")
-    check(run_module('replay_cli', good_bag, '--topics', 'desired_accel:=/desired_twist'),
+    check(run_module('replay', good_bag, '--topics', 'desired_accel:=/desired_twist'),
           ExitCode.USAGE, 'map two topics onto the same bag topic')
 
 
 def test_replay_output_exists(tmp_path: Path, good_bag: Path) -> None:
     out = tmp_path / 'out'
-    assert run_module('replay_cli', good_bag, '-o', out).returncode == 0
-    check(run_module('replay_cli', good_bag, '-o', out), ExitCode.OUTPUT,
+    assert run_module('replay', good_bag, '-o', out).returncode == 0
+    check(run_module('replay', good_bag, '-o', out), ExitCode.OUTPUT,
           'exists (use --force to overwrite)')
     csv = tmp_path / 'x.csv'
     csv.write_text('keep me')
-    check(run_module('replay_cli', good_bag, '--no-bag', '--csv', csv), ExitCode.OUTPUT,
+    check(run_module('replay', good_bag, '--no-bag', '--csv', csv), ExitCode.OUTPUT,
           'exists')
     assert csv.read_text() == 'keep me'
-    assert run_module('replay_cli', good_bag, '-o', out, '--csv', csv,
+    assert run_module('replay', good_bag, '-o', out, '--csv', csv,
                       '--force').returncode == 0
     assert csv.read_text().startswith('stamp_s,')
 
@@ -109,7 +103,7 @@ def test_force_never_removes_a_folder_that_is_not_a_bag(
     folder = tmp_path / 'precious'
     folder.mkdir()
     (folder / 'thesis.tex').write_text('...')
-    check(run_module('replay_cli', good_bag, '-o', folder, '--force'), ExitCode.OUTPUT,
+    check(run_module('replay', good_bag, '-o', folder, '--force'), ExitCode.OUTPUT,
           'not a bag; not removing it')
     assert (folder / 'thesis.tex').exists()
 
@@ -118,54 +112,54 @@ def test_replay_bad_params(tmp_path: Path, good_bag: Path) -> None:
     params = tmp_path / 'p.yaml'
     params.write_text('dynamics_node:\n  ros__parameters:\n    model:\n'
                       '      platform:\n        mass: -1.0\n')
-    check(run_module('replay_cli', good_bag, '--no-bag', '--params', params),
+    check(run_module('replay', good_bag, '--no-bag', '--params', params),
           ExitCode.PARAMETERS, 'model.platform.mass')
-    check(run_module('replay_cli', good_bag, '--no-bag', '--params', tmp_path / 'none.yaml'),
+    check(run_module('replay', good_bag, '--no-bag', '--params', tmp_path / 'none.yaml'),
           ExitCode.PARAMETERS, 'cannot read parameters file')
 
 
 def test_replay_bad_option_values(good_bag: Path) -> None:
-    check(run_module('replay_cli', good_bag, '--wrench-timeout', '-1'), ExitCode.USAGE,
+    check(run_module('replay', good_bag, '--wrench-timeout', '-1'), ExitCode.USAGE,
           'wrench_timeout')
-    check(run_module('replay_cli', good_bag, '--base-frame', 'platform'), ExitCode.USAGE,
+    check(run_module('replay', good_bag, '--base-frame', 'platform'), ExitCode.USAGE,
           'must differ from base_frame')
-    check(run_module('replay_cli'), ExitCode.USAGE, 'IN_BAG')
+    check(run_module('replay'), ExitCode.USAGE, 'IN_BAG')
 
 
 def test_trajectory_errors(tmp_path: Path) -> None:
-    check(run_module('trajectory_cli', tmp_path / 'b', '--case', 'z'), ExitCode.USAGE,
+    check(run_module('trajectory', tmp_path / 'b', '--case', 'z'), ExitCode.USAGE,
           'invalid choice')
-    check(run_module('trajectory_cli', tmp_path / 'b', '--case', 'a', '--rate', '0'),
+    check(run_module('trajectory', tmp_path / 'b', '--case', 'a', '--rate', '0'),
           ExitCode.USAGE, 'rate must be > 0')
-    check(run_module('trajectory_cli', tmp_path / 'b', '--case', 'a', '--start', '-1'),
+    check(run_module('trajectory', tmp_path / 'b', '--case', 'a', '--start', '-1'),
           ExitCode.USAGE, 'start must be')
-    check(run_module('trajectory_cli', tmp_path / 'b', '--case', 'a', '--mode', 'poses'),
+    check(run_module('trajectory', tmp_path / 'b', '--case', 'a', '--mode', 'poses'),
           ExitCode.USAGE, 'invalid choice')
-    check(run_module('trajectory_cli', tmp_path / 'b', '--case', 'a', '--mode', 'trajectory',
+    check(run_module('trajectory', tmp_path / 'b', '--case', 'a', '--mode', 'trajectory',
                      '--chunk', '0'), ExitCode.USAGE, 'chunk must be an integer >= 1')
-    check(run_module('trajectory_cli', tmp_path / 'b', '--case', 'a', '--chunk', 'x'),
+    check(run_module('trajectory', tmp_path / 'b', '--case', 'a', '--chunk', 'x'),
           ExitCode.USAGE, "invalid int value: 'x'")
-    check(run_module('trajectory_cli', tmp_path / 'b', '--case', 'a', '--chunk', '10'),
+    check(run_module('trajectory', tmp_path / 'b', '--case', 'a', '--chunk', '10'),
           ExitCode.USAGE, 'needs mode trajectory')
     assert not (tmp_path / 'b').exists()
-    assert run_module('trajectory_cli', tmp_path / 'b', '--case', 'a',
+    assert run_module('trajectory', tmp_path / 'b', '--case', 'a',
                       '--rate', 10).returncode == 0
-    check(run_module('trajectory_cli', tmp_path / 'b', '--case', 'a'), ExitCode.OUTPUT,
+    check(run_module('trajectory', tmp_path / 'b', '--case', 'a'), ExitCode.OUTPUT,
           'exists (use --force to overwrite)')
-    check(run_module('trajectory_cli', tmp_path / 'missing' / 'deep' / 'b', '--case', 'a',
+    check(run_module('trajectory', tmp_path / 'missing' / 'deep' / 'b', '--case', 'a',
                      '--rate', 10), ExitCode.OK)
 
 
 def test_paper_errors(tmp_path: Path) -> None:
-    check(run_module('paper_cli', '--out', tmp_path, '--cases', 'ax'), ExitCode.USAGE,
+    check(run_module('paper', '--out', tmp_path, '--cases', 'ax'), ExitCode.USAGE,
           "unknown load case(s) 'x'")
     (tmp_path / 'paper_a.png').write_bytes(b'old')
-    check(run_module('paper_cli', '--out', tmp_path, '--cases', 'a', '--rate', 20),
+    check(run_module('paper', '--out', tmp_path, '--cases', 'a', '--rate', 20),
           ExitCode.OUTPUT, 'paper_a.png')
     assert (tmp_path / 'paper_a.png').read_bytes() == b'old'
     assert not (tmp_path / 'paper_a.csv').exists()
 
 
 def test_plot_to_unwritable_place(good_bag: Path) -> None:
-    check(run_module('replay_cli', good_bag, '--no-bag', '--plot', '/proc/x/y.png'),
+    check(run_module('replay', good_bag, '--no-bag', '--plot', '/proc/x/y.png'),
           ExitCode.OUTPUT, 'y.png')

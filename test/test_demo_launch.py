@@ -11,7 +11,8 @@
 # WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
 # See the License for the specific language governing permissions and
 # limitations under the License.
-"""launch_testing: the demo launch brings up both nodes and forces come out.
+"""
+launch_testing: the demo launch brings up both nodes and forces come out.
 
 Skips where launch_testing (ROS 2) is missing. DDS discovery is restricted to this host.
 """
@@ -26,7 +27,7 @@ os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 launch_testing = pytest.importorskip('launch_testing')
 rclpy = pytest.importorskip('rclpy')
 
-from ament_index_python.packages import get_package_share_directory  # noqa: E402
+from ament_index_python.packages import get_package_share_directory  # noqa: E402, I100
 from launch import LaunchDescription  # noqa: E402
 from launch.actions import IncludeLaunchDescription  # noqa: E402
 from launch.launch_description_sources import PythonLaunchDescriptionSource  # noqa: E402

@@ -18,15 +18,14 @@ import math
 from conftest import random_states, random_valid_states
 from hypothesis import given, settings, strategies as st
 import numpy as np
-import pytest
-import reference_dynamics as rd
-
 from pm5dyn_ros.core import (
     ConstraintError, default_model, InvalidInputError, inverse_dynamics,
     inverse_dynamics_batch, Model, model_from_parameters, SingularityError, Status,
     StrokeLimitError, WrenchFrame,
 )
 from pm5dyn_ros.paper import circle_trajectory, LOAD_CASES
+import pytest
+import reference_dynamics as rd
 
 # Spec MECHANISM.md section 7: case, t, f1..f5, tau_c.
 SPEC_TABLE = [
@@ -192,7 +191,7 @@ def test_unsolvable_constraint_is_flagged() -> None:
 
 
 def test_non_finite_input_is_flagged(model: Model) -> None:
-    """NaN or inf anywhere gives INVALID_INPUT and NaN outputs, never an exception."""
+    """A NaN or inf anywhere gives INVALID_INPUT and NaN outputs, never an exception."""
     for bad in (math.nan, math.inf, -math.inf):
         res = inverse_dynamics(model, (0, 0, 1, 0, 0), (0, 0, 0, bad, 0), np.zeros(5))
         assert res.status == Status.INVALID_INPUT

@@ -11,7 +11,8 @@
 # WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
 # See the License for the specific language governing permissions and
 # limitations under the License.
-"""The live node under rclpy: outputs equal the core, runtime parameter changes.
+"""
+The live node under rclpy: outputs equal the core, runtime parameter changes.
 
 Skips where rclpy is missing. DDS discovery is restricted to this host.
 """
@@ -25,16 +26,17 @@ import pytest
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 rclpy = pytest.importorskip('rclpy')
 
+from pm5dyn_ros import paper  # noqa: E402, I100
+from pm5dyn_ros.codec.builders import (  # noqa: E402
+    task_messages, task_trajectory_message, wrench_message,
+)
+from pm5dyn_ros.codec.message_classes import MessageTypes  # noqa: E402
+from pm5dyn_ros.codec.stamps import stamp_to_ns  # noqa: E402
+from pm5dyn_ros.core import default_model, inverse_dynamics_batch, WrenchFrame  # noqa: E402
+from pm5dyn_ros.node.dynamics_node import DynamicsNode  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
-
-from pm5dyn_ros import paper  # noqa: E402
-from pm5dyn_ros.core import default_model, inverse_dynamics_batch, WrenchFrame  # noqa: E402
-from pm5dyn_ros.dynamics_node import DynamicsNode  # noqa: E402
-from pm5dyn_ros.messages import (  # noqa: E402
-    MessageTypes, stamp_to_ns, task_messages, task_trajectory_message, wrench_message,
-)
 
 QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE,
                  history=HistoryPolicy.KEEP_LAST)

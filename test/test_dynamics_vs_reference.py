@@ -11,7 +11,8 @@
 # WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
 # See the License for the specific language governing permissions and
 # limitations under the License.
-"""The core against the independent Newton-Euler reference (spec 7).
+"""
+The core against the independent Newton-Euler reference (spec 7).
 
 The reference (test/reference_dynamics.py) shares no code with pm5dyn_ros: its own
 kinematics by Taylor-jet arithmetic, and a Newton-Euler solve of all 78 joint reactions.
@@ -21,19 +22,18 @@ import math
 
 from conftest import random_valid_states
 import numpy as np
-import pytest
-import reference_dynamics as rd
-
 from pm5dyn_ros.core import (
     inverse_dynamics, Model, model_from_parameters, model_parameters, WrenchFrame,
 )
 from pm5dyn_ros.paper import circle_trajectory, LOAD_CASES
+import pytest
+import reference_dynamics as rd
 
 RTOL = 1e-6
 
 
 def assert_close_to_reference(res, ref) -> None:
-    """f and M_1 (hence tau_c) agree to RTOL relative to their magnitudes."""
+    """Check that f and M_1 (hence tau_c) agree to RTOL relative to their magnitudes."""
     f_scale = np.abs(ref['f']).max()
     assert np.abs(res.f - ref['f']).max() <= RTOL * f_scale
     # Moments scale with forces times the platform size (0.3 m).
@@ -87,7 +87,8 @@ def test_paper_trajectory_agrees_with_reference(model: Model, ref_model: dict,
 
 
 def test_power_balance(model: Model, ref_model: dict) -> None:
-    """sum f_k ldot_k + P_ext + P_grav = dE_kin/dt at every sample (spec 7).
+    """
+    Check the power balance sum f_k ldot_k + P_ext + P_grav = dE_kin/dt at every sample.
 
     The energy terms come from the reference's own kinematics, the forces from the core.
     """

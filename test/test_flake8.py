@@ -11,7 +11,12 @@
 # WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
 # See the License for the specific language governing permissions and
 # limitations under the License.
-"""Code style: ament_flake8 under ROS 2; the same check with plain flake8 elsewhere."""
+"""
+Code style: ament_flake8 under ROS 2; the same check with plain flake8 elsewhere.
+
+The fallback runs flake8 with ament_flake8's configuration (setup.cfg holds a copy of it)
+and the plugins ament_flake8 depends on (requirements-test.txt), so both give one verdict.
+"""
 
 import os
 import subprocess
@@ -20,6 +25,10 @@ import sys
 import pytest
 
 ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), '..')
+#: The flake8 plugins ament_flake8 runs with (its package.xml dependencies).
+AMENT_PLUGINS = ('flake8-blind-except', 'flake8-builtins', 'flake8-class-newline',
+                 'flake8-comprehensions', 'flake8-deprecated', 'flake8-docstrings',
+                 'flake8-import-order', 'flake8-quotes')
 
 
 @pytest.mark.flake8
@@ -31,9 +40,13 @@ def test_flake8() -> None:
     except ImportError:
         pytest.importorskip('flake8')
         proc = subprocess.run(
-            [sys.executable, '-m', 'flake8', '--max-line-length', '99',
-             '--extend-ignore', 'W503', 'pm5dyn_ros', 'test', 'launch', 'benchmarks',
+            [sys.executable, '-m', 'flake8', 'pm5dyn_ros', 'test', 'launch', 'benchmarks',
              'tools', '.ci', 'setup.py'], cwd=ROOT, capture_output=True, text=True)
+        plugins = subprocess.run([sys.executable, '-m', 'flake8', '--version'],
+                                 capture_output=True, text=True).stdout
+        for plugin in AMENT_PLUGINS:  # without them the fallback would check less
+            assert plugin in plugins.replace('_', '-'), f'flake8 plugin {plugin} is missing'
+
         assert proc.returncode == 0, 'flake8 found:\n' + proc.stdout + proc.stderr
         return
     rc, errors = main_with_errors(argv=[])

@@ -11,7 +11,8 @@
 # WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
 # See the License for the specific language governing permissions and
 # limitations under the License.
-"""The compiled kernel against the Python implementation it transcribes.
+"""
+The compiled kernel against the Python implementation it transcribes.
 
 Both run in one process: the Python one by setting ``kernel.COMPILED`` to None. Random
 models (every parameter perturbed, drive terms on) and random states, valid or not, must
@@ -23,13 +24,12 @@ import struct
 
 from conftest import random_states
 import numpy as np
-import pytest
-
 from pm5dyn_ros.core import (
     default_model, inverse_dynamics, inverse_dynamics_batch, kernel, Model,
     model_from_parameters, MODEL_PARAMETERS, WrenchFrame,
 )
 from pm5dyn_ros.core.kinematics import task_from_platform, task_rows_from_platform
+import pytest
 
 compiled = pytest.mark.skipif(kernel.COMPILED is None,
                               reason='the compiled kernel is not built or not selected')
@@ -77,7 +77,7 @@ def both(monkeypatch: pytest.MonkeyPatch, fn, *args, **kwargs):
 
 
 def assert_same(a, b) -> None:
-    """Same status, same NaN pattern, numbers equal to rounding (1e-9 of their scale)."""
+    """Check: same status, same NaN pattern, numbers equal to 1e-9 of their scale."""
     np.testing.assert_array_equal(np.asarray(a.status), np.asarray(b.status))
     for name in ('f', 'f_rigid', 'tau_c', 'tau_c_vec', 'upu_moment', 'gamma', 'gamma_d',
                  'gamma_dd', 'l', 'ld', 'ldd', 'cond', 'stroke_margin'):
@@ -147,7 +147,8 @@ def test_batch_equals_single_with_the_kernel() -> None:
 
 @compiled
 def test_projection_matches_the_python_projection(monkeypatch: pytest.MonkeyPatch) -> None:
-    """The kernel's projection equals task_from_platform, one sample at a time and batched.
+    """
+    The kernel's projection equals task_from_platform, one sample at a time and batched.
 
     Random unit quaternions and rates, some with the pitch beta near +-90 degrees, where
     the Euler rates grow as 1 / cos(beta).

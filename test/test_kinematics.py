@@ -17,15 +17,14 @@ import math
 
 from conftest import random_valid_states
 import numpy as np
+from pm5dyn_ros.core import inverse_dynamics, Model, model_from_parameters
+from pm5dyn_ros.core import kinematics as kin
 import pytest
 from scipy.spatial.transform import Rotation
 
-from pm5dyn_ros.core import inverse_dynamics, Model, model_from_parameters
-from pm5dyn_ros.core import kinematics as kin
-
 
 def _along(x, xd, xdd, t):
-    """The state at time t on the quadratic path x + xd t + xdd t^2 / 2."""
+    """Return the state at time t on the quadratic path x + xd t + xdd t^2 / 2."""
     return x + xd * t + 0.5 * xdd * t * t, xd + xdd * t, xdd
 
 
@@ -96,7 +95,7 @@ def test_actuation_jacobian_matches_finite_differences(model: Model) -> None:
 
 
 def test_platform_twist_matches_rotation_derivative(model: Model) -> None:
-    """omega from platform_motion equals vee(Rdot R^T) by central differences."""
+    """The omega of platform_motion equals vee(Rdot R^T) by central differences."""
     h = 1e-5
     for x, xd, xdd in random_valid_states(model, seed=14, count=30):
         def rot_at(t):

@@ -16,14 +16,13 @@
 import math
 import os
 
-import pytest
-import yaml
-
 from pm5dyn_ros.core import (
-    default_model, model_from_parameters, model_from_yaml, MODEL_PARAMETERS,
-    model_parameters, ModelError,
+    default_model, model_from_parameters, model_from_yaml, MODEL_PARAMETERS, model_parameters,
+    ModelError,
 )
 from pm5dyn_ros.core.parameters import flatten_parameters
+import pytest
+import yaml
 
 CONFIG = os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', 'config',
                       'pm5dyn.yaml')
@@ -48,26 +47,29 @@ def test_config_file_equals_embedded_default() -> None:
 
 
 def test_config_file_node_parameters_equal_the_node_defaults() -> None:
-    """The node section of config/pm5dyn.yaml equals PipelineConfig's and the node's."""
+    """The node section of config/pm5dyn.yaml equals PipelineConfig's defaults, typed."""
     import dataclasses
-    import re
     from pm5dyn_ros.pipeline import PipelineConfig
     with open(CONFIG) as f:
         params = yaml.safe_load(f)['dynamics_node']['ros__parameters']
     node_params = {k: v for k, v in params.items() if k != 'model'}
     defaults = dataclasses.asdict(PipelineConfig())
-    with open(os.path.join(os.path.dirname(CONFIG), '..', 'pm5dyn_ros',
-                           'dynamics_node.py')) as f:
-        node_src = f.read()
-    for name in ('qos_depth', 'diagnostics_period'):
-        match = re.search(rf"declare_parameter\('{name}', ([0-9.]+)", node_src)
-        defaults[name] = type(node_params[name])(match.group(1))
-    assert set(node_params) == set(defaults)
+    assert list(node_params) == list(defaults)
     for name, value in defaults.items():
         got = node_params[name]
         assert (list(got) if isinstance(value, tuple) else got) == (
             list(value) if isinstance(value, tuple) else value), name
         assert type(got) is (list if isinstance(value, tuple) else type(value)), name
+
+
+def test_config_file_and_readme_tables_are_generated_from_the_tables() -> None:
+    """config/pm5dyn.yaml and the README tables are the generator's output, unedited."""
+    import subprocess
+    import sys
+    root = os.path.join(os.path.dirname(CONFIG), '..')
+    r = subprocess.run([sys.executable, os.path.join(root, 'tools', 'gen_params.py'),
+                        '--check'], capture_output=True, text=True, cwd=root)
+    assert r.returncode == 0, r.stdout + r.stderr
 
 
 def test_default_is_the_spec_machine() -> None:

@@ -16,11 +16,11 @@
 import itertools
 
 from hypothesis import given, settings, strategies as st
+import numpy as np
+from pm5dyn_ros.core import WrenchFrame
+from pm5dyn_ros.pipeline.pairing import ACCEL, KINDS, POSE, StampSynchronizer, TWIST
+from pm5dyn_ros.pipeline.wrench import AppliedWrench, WrenchState, WrenchTracker
 import pytest
-
-from pm5dyn_ros.pairing import (
-    ACCEL, KINDS, POSE, StampSynchronizer, TWIST, WrenchState, WrenchTracker,
-)
 
 
 def _feed(sync, parts):
@@ -40,7 +40,7 @@ def test_in_order_stream_pairs_every_sample():
     for s in samples:
         assert s.pose == (POSE, s.stamp_ns) and s.twist == (TWIST, s.stamp_ns)
         assert s.accel == (ACCEL, s.stamp_ns)
-    assert sync.counters.complete == 5 and sync.pending == 0
+    assert sync.counters.paired == 5 and sync.pending == 0
 
 
 def test_topics_interleaved_per_topic_order():
@@ -88,7 +88,7 @@ def test_duplicates_counted_first_wins():
     s = sync.add(ACCEL, 5, 'a')
     assert s.pose == 'first'
     assert sync.add(ACCEL, 5, 'again') is None
-    assert sync.counters.duplicates == 2 and sync.counters.complete == 1
+    assert sync.counters.duplicates == 2 and sync.counters.paired == 1
     assert sync.pending == 0
 
 
@@ -135,7 +135,7 @@ def test_properties_any_arrival_order(parts, queue_size):
         assert s.accel == (ACCEL, s.stamp_ns)
     assert sync.pending <= queue_size
     c = sync.counters
-    assert c.complete == len(samples)
+    assert c.paired == len(samples)
     sync.flush()
     assert c.duplicates + c.out_of_order <= len(parts)
 
@@ -171,7 +171,6 @@ def test_wrench_expires_to_zero_with_flag():
     assert tr.lookup(100).state is WrenchState.FRESH
     look = tr.lookup(101)
     assert look.state is WrenchState.EXPIRED and look.wrench is None and look.age_ns == 101
-    assert tr.expired_lookups == 1
     tr.add(150, 'w150')
     assert tr.lookup(160).wrench == 'w150'
 
@@ -193,3 +192,31 @@ def test_wrench_history_bounded():
     assert tr.lookup(100).state is WrenchState.FRESH
     with pytest.raises(ValueError):
         WrenchTracker(timeout_ns=-1)
+
+
+def test_lookup_of_many_stamps_equals_one_at_a_time():
+    """lookup_times (a trajectory's points) follows the rule of lookup for every stamp."""
+    wrenches = {t: AppliedWrench(WrenchFrame.PLATFORM if t % 20 else WrenchFrame.BASE,
+                                 (float(t), 0.0, 0.0), (0.0, float(-t), 1.0))
+                for t in (10, 20, 30, 55)}
+    stamps = np.array([5, 10, 12, 29, 30, 31, 54, 200, 400])
+    for timeout in (0, 15, 1000):
+        many = WrenchTracker(timeout_ns=timeout)
+        for t, w in wrenches.items():
+            many.add(t, w)
+        batch = many.lookup_times(stamps)
+        for i, stamp in enumerate(stamps.tolist()):
+            one = WrenchTracker(timeout_ns=timeout)
+            for t, w in wrenches.items():
+                one.add(t, w)
+            look = one.lookup(stamp)
+            assert batch.expired[i] == (look.state is WrenchState.EXPIRED), (timeout, stamp)
+            if look.state is WrenchState.FRESH:
+                assert tuple(batch.force[i]) == look.wrench.force
+                assert tuple(batch.moment[i]) == look.wrench.moment
+                assert batch.in_platform[i] == (look.wrench.frame is WrenchFrame.PLATFORM)
+            else:
+                assert not batch.force[i].any() and not batch.moment[i].any()
+            if look.state is WrenchState.EXPIRED:
+                assert batch.wrench_stamp_ns[i] == look.stamp_ns
+                assert batch.age_ns[i] == look.age_ns

@@ -11,7 +11,7 @@
 # WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
 # See the License for the specific language governing permissions and
 # limitations under the License.
-"""Docstrings: ament_pep257 under ROS 2; pydocstyle with ament's defaults elsewhere."""
+"""Docstrings: ament_pep257 under ROS 2; pydocstyle with ament's convention elsewhere."""
 
 import os
 import subprocess
@@ -20,8 +20,8 @@ import sys
 import pytest
 
 ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), '..')
-# ament_pep257's defaults: the pep257 convention, missing docstrings not reported.
-AMENT_IGNORES = 'D100,D101,D102,D103,D104,D105,D106,D107'
+# ament_pep257's "ament" convention: every pydocstyle check but these.
+AMENT_IGNORES = 'D100,D101,D102,D103,D104,D105,D106,D107,D203,D212,D404'
 
 
 @pytest.mark.linter
@@ -33,8 +33,8 @@ def test_pep257() -> None:
     except ImportError:
         pytest.importorskip('pydocstyle')
         proc = subprocess.run(
-            [sys.executable, '-m', 'pydocstyle', '--convention', 'pep257', '--add-ignore',
-             AMENT_IGNORES, 'pm5dyn_ros', 'test', 'launch', 'benchmarks', 'tools', '.ci'],
+            [sys.executable, '-m', 'pydocstyle', '--ignore', AMENT_IGNORES, 'pm5dyn_ros',
+             'test', 'launch', 'benchmarks', 'tools', '.ci'],
             cwd=ROOT, capture_output=True, text=True)
         assert proc.returncode == 0, 'pydocstyle found:\n' + proc.stdout + proc.stderr
         return

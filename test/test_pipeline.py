@@ -11,29 +11,33 @@
 # WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
 # See the License for the specific language governing permissions and
 # limitations under the License.
-"""The message-to-force pipeline on real rosbags Jazzy messages: outputs, rejections,
-yaw rule, external wrench, parameter validation and diagnostics."""
+"""
+The message-to-force pipeline on real rosbags Jazzy messages.
+
+Outputs, rejections, the yaw rule, the external wrench, parameter validation and the
+diagnostics.
+"""
 
 import math
 
 import numpy as np
-import pytest
-from rosbags.typesys import get_typestore, Stores
-
 from pm5dyn_ros import paper
+from pm5dyn_ros.codec.builders import (
+    diagnostic_array, motion_messages, task_messages, wrench_message,
+)
+from pm5dyn_ros.codec.message_classes import MessageTypes
+from pm5dyn_ros.codec.stamps import stamp_to_ns
 from pm5dyn_ros.core import (
     default_model, inverse_dynamics, inverse_dynamics_batch, model_from_parameters, ModelError,
 )
 from pm5dyn_ros.core import kernel, WrenchFrame
-from pm5dyn_ros.core.kinematics import platform_motion
-from pm5dyn_ros.diagnostics import DiagnosticsReporter, ERROR, OK, WARN
-from pm5dyn_ros.messages import (
-    diagnostic_array, MessageTypes, motion_messages, quaternion_from_matrix, stamp_to_ns,
-    task_messages, wrench_message,
-)
+from pm5dyn_ros.core.kinematics import platform_motion, quaternion_from_matrix
 from pm5dyn_ros.pipeline import (
-    apply_parameter_changes, CONFIG_SPECS, ConfigError, DynamicsProcessor, PipelineConfig,
+    apply_parameter_changes, ConfigError, MessageProcessor, NODE_PARAMETERS, PipelineConfig,
 )
+from pm5dyn_ros.pipeline.diagnostics import DiagnosticsReporter, ERROR, OK, WARN
+import pytest
+from rosbags.typesys import get_typestore, Stores
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 TYPES = MessageTypes.from_rosbags(TYPESTORE)
@@ -66,13 +70,13 @@ def test_paper_trajectory_outputs_equal_core(case):
     n = len(times)
     ref = inverse_dynamics_batch(MODEL, x, xd, xdd, np.tile(load.force, (n, 1)),
                                  np.tile(load.moment, (n, 1)), WrenchFrame.PLATFORM)
-    proc = DynamicsProcessor(MODEL, PipelineConfig(publish_joint_trajectory=True), TYPES)
+    proc = MessageProcessor(MODEL, PipelineConfig(publish_joint_trajectory=True), TYPES)
     for i, t in enumerate(times):
         stamp = int(round(t * NS))
         assert proc.add_wrench(wrench_message(TYPES, stamp, 'platform', load.force,
                                               load.moment)) is None
         out = _feed(proc, task_messages(TYPES, MODEL, stamp, 'base', x[i], xd[i], xdd[i]))
-        assert out.rejection is None and out.warnings == ()
+        assert out.rejection is None and out.notices == ()
         o = out.outputs
         np.testing.assert_allclose(o.forces.data, ref.f[i], rtol=1e-9, atol=1e-9)
         np.testing.assert_allclose(o.joint_state.position, ref.l[i], rtol=1e-12)
@@ -90,7 +94,7 @@ def test_paper_trajectory_outputs_equal_core(case):
 
 def test_worked_example_pi_over_4_case_b():
     """Spec section 7 (case b, t = pi/4), through messages end to end."""
-    proc = DynamicsProcessor(MODEL, types=TYPES)
+    proc = MessageProcessor(MODEL, types=TYPES)
     load = paper.LOAD_CASES['b']
     stamp = int(round(math.pi / 4 * NS))
     proc.add_wrench(wrench_message(TYPES, stamp, 'platform', load.force, load.moment))
@@ -112,14 +116,14 @@ def test_base_frame_wrench_equals_platform_frame_wrench():
     stamp = stamp_to_ns(msgs[0].header.stamp)
     results = []
     for frame, force, moment in (('platform', load.force, load.moment), ('base', f_a, m_a)):
-        proc = DynamicsProcessor(MODEL, types=TYPES)
+        proc = MessageProcessor(MODEL, types=TYPES)
         proc.add_wrench(wrench_message(TYPES, stamp, frame, tuple(force), tuple(moment)))
         results.append(_feed(proc, msgs).outputs.forces.data)
     np.testing.assert_allclose(results[0], results[1], rtol=1e-9, atol=1e-7)
 
 
 def test_mixed_stamps_are_not_computed_and_incomplete_counted():
-    proc = DynamicsProcessor(MODEL, types=TYPES)
+    proc = MessageProcessor(MODEL, types=TYPES)
     a, b = _paper_msgs(0.1), _paper_msgs(0.2)
     assert proc.add_pose(a[0]) is None
     assert proc.add_twist(b[1]) is None
@@ -159,7 +163,7 @@ def test_non_finite_rejected_naming_field(topic, path, bad):
     for name in path[:-1]:
         obj = getattr(obj, name)
     setattr(obj, path[-1], bad)
-    _reject(DynamicsProcessor(MODEL, types=TYPES), msgs, 'invalid_input',
+    _reject(MessageProcessor(MODEL, types=TYPES), msgs, 'invalid_input',
             f'{topic}.{".".join(path)}', repr(bad))
 
 
@@ -167,20 +171,20 @@ def test_zero_quaternion_rejected():
     pose, twist, accel = _paper_msgs(0.3)
     q = pose.pose.orientation
     q.x = q.y = q.z = q.w = 0.0
-    _reject(DynamicsProcessor(MODEL, types=TYPES), (pose, twist, accel), 'zero_quaternion',
+    _reject(MessageProcessor(MODEL, types=TYPES), (pose, twist, accel), 'zero_quaternion',
             'desired_pose.pose.orientation')
 
 
 def test_unnormalized_quaternion_normalized_within_tolerance_else_rejected():
     msgs = _paper_msgs(0.3)
-    ref = _feed(DynamicsProcessor(MODEL, types=TYPES), msgs).outputs.forces.data
+    ref = _feed(MessageProcessor(MODEL, types=TYPES), msgs).outputs.forces.data
     msgs[0].pose.orientation.w = 1.0005
-    out = _feed(DynamicsProcessor(MODEL, types=TYPES), msgs)
+    out = _feed(MessageProcessor(MODEL, types=TYPES), msgs)
     np.testing.assert_allclose(out.outputs.forces.data, ref, rtol=1e-12)
     msgs[0].pose.orientation.w = 1.01
-    _reject(DynamicsProcessor(MODEL, types=TYPES), msgs, 'unnormalized_quaternion',
+    _reject(MessageProcessor(MODEL, types=TYPES), msgs, 'unnormalized_quaternion',
             'desired_pose.pose.orientation', '1.01')
-    proc = DynamicsProcessor(MODEL, PipelineConfig(quaternion_tolerance=0.02), TYPES)
+    proc = MessageProcessor(MODEL, PipelineConfig(quaternion_tolerance=0.02), TYPES)
     assert _feed(proc, msgs).outputs is not None
 
 
@@ -192,12 +196,12 @@ def test_unknown_frame_id_rejected(index, topic):
     stamp = stamp_to_ns(msgs[0].header.stamp)
     odd = task_messages(TYPES, MODEL, stamp, 'world', x, xd, xdd)
     msgs = tuple(odd[i] if i == index else msgs[i] for i in range(3))
-    _reject(DynamicsProcessor(MODEL, types=TYPES), msgs, 'unknown_frame_id',
+    _reject(MessageProcessor(MODEL, types=TYPES), msgs, 'unknown_frame_id',
             f'{topic}.header.frame_id', "'world'")
 
 
 def test_stroke_limit_rejected_naming_leg():
-    out = _reject(DynamicsProcessor(MODEL, types=TYPES), _state_msgs((0.0, 0.0, 1.4, 0, 0)),
+    out = _reject(MessageProcessor(MODEL, types=TYPES), _state_msgs((0.0, 0.0, 1.4, 0, 0)),
                   'stroke_limit', 'desired_pose x = (0, 0, 1.4, 0, 0)', 'leg 2')
     assert out.result is not None and not out.result.valid
 
@@ -205,9 +209,9 @@ def test_stroke_limit_rejected_naming_leg():
 def test_near_singular_rejected_with_condition_number():
     model = model_from_parameters({'model.geometry.max_condition_number': 33.0})
     msgs = _state_msgs((0.3, 0.0, 0.98, 0.0, 0.0), model=model)
-    _reject(DynamicsProcessor(model, types=TYPES), msgs, 'singular', 'condition number',
+    _reject(MessageProcessor(model, types=TYPES), msgs, 'singular', 'condition number',
             '> 33')
-    stats = DynamicsProcessor(model, types=TYPES).stats()
+    stats = MessageProcessor(model, types=TYPES).stats()
     assert math.isnan(stats.last_condition_number)
 
 
@@ -217,18 +221,18 @@ def test_constraint_unsolvable_rejected():
     # UPU leg along its base outer axis u1: the base U joint is at gimbal lock.
     msgs = motion_messages(TYPES, NS, 'base', (1.5, 0.0, 1e-9), (0.0, 0.0, 0.0, 1.0),
                            (0.0,) * 3, (0.0,) * 3, (0.0,) * 3, (0.0,) * 3)
-    _reject(DynamicsProcessor(model, types=TYPES), msgs, 'constraint_unsolvable', 'UPU')
+    _reject(MessageProcessor(model, types=TYPES), msgs, 'constraint_unsolvable', 'UPU')
 
 
 def test_euler_singularity_rejected():
     s = math.sqrt(0.5)
     msgs = motion_messages(TYPES, NS, 'base', (0.0, 0.0, 0.98), (0.0, s, 0.0, s),
                            (0.0,) * 3, (0.0,) * 3, (0.0,) * 3, (0.0,) * 3)
-    _reject(DynamicsProcessor(MODEL, types=TYPES), msgs, 'euler_singularity', '90 deg')
+    _reject(MessageProcessor(MODEL, types=TYPES), msgs, 'euler_singularity', '90 deg')
 
 
 def test_rejection_does_not_block_next_sample():
-    proc = DynamicsProcessor(MODEL, types=TYPES)
+    proc = MessageProcessor(MODEL, types=TYPES)
     _reject(proc, _state_msgs((0.0, 0.0, 1.4, 0, 0), stamp=NS), 'stroke_limit')
     assert _feed(proc, _paper_msgs(2.0)).outputs is not None
     assert proc.stats().computed == 1
@@ -250,17 +254,17 @@ def _yawed_msgs(d_gamma=0.0, d_rate=0.0):
 
 
 def test_yaw_within_tolerance_silent():
-    out = _feed(DynamicsProcessor(MODEL, types=TYPES), _yawed_msgs(5e-4, 5e-4))
-    assert out.outputs is not None and out.warnings == ()
+    out = _feed(MessageProcessor(MODEL, types=TYPES), _yawed_msgs(5e-4, 5e-4))
+    assert out.outputs is not None and out.notices == ()
 
 
 @pytest.mark.parametrize('d_gamma,d_rate', [(0.05, 0.0), (0.0, 0.05)])
 def test_yaw_disagreement_warns_and_uses_constraint(d_gamma, d_rate):
-    ref = _feed(DynamicsProcessor(MODEL, types=TYPES), _yawed_msgs()).outputs.forces.data
-    proc = DynamicsProcessor(MODEL, types=TYPES)
+    ref = _feed(MessageProcessor(MODEL, types=TYPES), _yawed_msgs()).outputs.forces.data
+    proc = MessageProcessor(MODEL, types=TYPES)
     out = _feed(proc, _yawed_msgs(d_gamma, d_rate))
-    assert out.rejection is None and [w.code for w in out.warnings] == ['yaw_disagreement']
-    assert 'UPU constraint' in out.warnings[0].message
+    assert out.rejection is None and [w.code for w in out.notices] == ['yaw_disagreement']
+    assert 'UPU constraint' in out.notices[0].message
     assert out.result.gamma == pytest.approx(0.0, abs=1e-12)
     if d_gamma == 0.0:  # same alpha, beta and rates: the same forces
         np.testing.assert_allclose(out.outputs.forces.data, ref, rtol=1e-9)
@@ -268,7 +272,7 @@ def test_yaw_disagreement_warns_and_uses_constraint(d_gamma, d_rate):
 
 
 def test_yaw_disagreement_rejected_when_strict():
-    proc = DynamicsProcessor(MODEL, PipelineConfig(strict_yaw=True), TYPES)
+    proc = MessageProcessor(MODEL, PipelineConfig(strict_yaw=True), TYPES)
     _reject(proc, _yawed_msgs(0.05), 'yaw_disagreement', 'desired_pose.pose.orientation yaw',
             'strict_yaw')
 
@@ -277,7 +281,7 @@ def test_yaw_disagreement_rejected_when_strict():
 
 def test_wrench_applies_until_timeout_then_zero_with_warning():
     load = paper.LOAD_CASES['b']
-    proc = DynamicsProcessor(MODEL, PipelineConfig(wrench_timeout=0.1), TYPES)
+    proc = MessageProcessor(MODEL, PipelineConfig(wrench_timeout=0.1), TYPES)
     proc.add_wrench(wrench_message(TYPES, 0, 'platform', load.force, load.moment))
     t_fresh, t_stale = 0.1, 0.25
     fresh = _feed(proc, _paper_msgs(t_fresh))
@@ -285,8 +289,8 @@ def test_wrench_applies_until_timeout_then_zero_with_warning():
     ref = inverse_dynamics(MODEL, x, xd, xdd, load.force, load.moment)
     np.testing.assert_allclose(fresh.outputs.forces.data, ref.f, rtol=1e-9)
     stale = _feed(proc, _paper_msgs(t_stale))
-    assert [w.code for w in stale.warnings] == ['wrench_expired']
-    assert 'wrench_timeout 0.1 s' in stale.warnings[0].message
+    assert [w.code for w in stale.notices] == ['wrench_expired']
+    assert 'wrench_timeout 0.1 s' in stale.notices[0].message
     x, xd, xdd = (a[0] for a in paper.circle_trajectory(np.array([t_stale])))
     np.testing.assert_allclose(stale.outputs.forces.data,
                                inverse_dynamics(MODEL, x, xd, xdd).f, rtol=1e-9)
@@ -295,18 +299,18 @@ def test_wrench_applies_until_timeout_then_zero_with_warning():
 
 def test_wrench_stamped_after_sample_not_applied():
     load = paper.LOAD_CASES['c']
-    proc = DynamicsProcessor(MODEL, types=TYPES)
+    proc = MessageProcessor(MODEL, types=TYPES)
     proc.add_wrench(wrench_message(TYPES, int(0.5 * NS), 'platform', load.force,
                                    load.moment))
     out = _feed(proc, _paper_msgs(0.4))
     x, xd, xdd = (a[0] for a in paper.circle_trajectory(np.array([0.4])))
     np.testing.assert_allclose(out.outputs.forces.data, inverse_dynamics(MODEL, x, xd, xdd).f,
                                rtol=1e-9)
-    assert out.warnings == ()
+    assert out.notices == ()
 
 
 def test_bad_wrench_rejected_and_not_applied():
-    proc = DynamicsProcessor(MODEL, types=TYPES)
+    proc = MessageProcessor(MODEL, types=TYPES)
     rej = proc.add_wrench(wrench_message(TYPES, 0, 'tool', (1.0, 0.0, 0.0), (0.0,) * 3))
     assert rej.code == 'unknown_frame_id' and "'tool'" in rej.message
     msg = wrench_message(TYPES, 0, 'platform', (math.nan, 0.0, 0.0), (0.0,) * 3)
@@ -326,7 +330,7 @@ def test_parameter_change_revalidates_model():
     model, cfg = apply_parameter_changes(MODEL, config, {'model.platform.mass': 120.0})
     assert model.platform.mass == 120.0 and cfg is config
     assert model.ups_piston.mass == MODEL.ups_piston.mass
-    proc = DynamicsProcessor(MODEL, types=TYPES)
+    proc = MessageProcessor(MODEL, types=TYPES)
     before = _feed(proc, _paper_msgs(0.2)).outputs.forces.data
     proc.set_model(model)
     after = _feed(proc, _paper_msgs(0.3)).outputs.forces.data
@@ -365,21 +369,24 @@ def test_invalid_config_change_refused(changes, parameter):
 
 
 def test_config_change_applies():
-    proc = DynamicsProcessor(MODEL, types=TYPES)
+    proc = MessageProcessor(MODEL, types=TYPES)
     _, cfg = apply_parameter_changes(MODEL, proc.config, {'strict_yaw': True,
                                                           'queue_size': 3})
     proc.set_config(cfg)
     _reject(proc, _yawed_msgs(0.05), 'yaw_disagreement')
 
 
-def test_config_specs_cover_every_field():
-    assert set(CONFIG_SPECS) == set(PipelineConfig.__dataclass_fields__)
+def test_parameter_table_covers_every_field():
+    assert list(NODE_PARAMETERS) == list(PipelineConfig.__dataclass_fields__)
+    defaults = PipelineConfig()
+    for name, spec in NODE_PARAMETERS.items():
+        assert getattr(defaults, name) == spec.default, name
 
 
 # ----------------------------------------------------------------------- diagnostics
 
 def test_diagnostics_levels_and_content():
-    proc = DynamicsProcessor(MODEL, types=TYPES)
+    proc = MessageProcessor(MODEL, types=TYPES)
     reporter = DiagnosticsReporter()
     rep = reporter.report(proc.stats())
     assert rep.level == OK and rep.message.startswith('idle')

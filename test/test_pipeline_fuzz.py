@@ -11,18 +11,19 @@
 # WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
 # See the License for the specific language governing permissions and
 # limitations under the License.
-"""Property test of the node's message path: no input kills it or yields a bad force.
+"""
+Property test of the node's message path: no input kills it or yields a bad force.
 
 Arbitrary numbers (NaN, inf, 1e300, valid ones), frame ids and stamps are fed as real
-Jazzy messages (rosbags typestore) into ``DynamicsProcessor``, in any order.
+Jazzy messages (rosbags typestore) into ``MessageProcessor``, in any order.
 """
 
 from hypothesis import given, settings, strategies as st
 import numpy as np
-
+from pm5dyn_ros.codec.builders import motion_messages, wrench_message
+from pm5dyn_ros.codec.message_classes import MessageTypes
 from pm5dyn_ros.core import default_model, inverse_dynamics
-from pm5dyn_ros.messages import MessageTypes, motion_messages, wrench_message
-from pm5dyn_ros.pipeline import DynamicsProcessor, PipelineConfig
+from pm5dyn_ros.pipeline import MessageProcessor, PipelineConfig
 
 TYPES = MessageTypes.from_rosbags()
 MODEL = default_model()
@@ -50,7 +51,7 @@ wrench = st.tuples(st.integers(0, 20), frame, vec, vec)
 @given(samples=st.lists(sample, max_size=6), wrenches=st.lists(wrench, max_size=3))
 def test_no_input_raises_or_publishes_a_bad_force(samples, wrenches) -> None:
     """Every published force is finite and equals the core's result for that sample."""
-    proc = DynamicsProcessor(MODEL, PipelineConfig(), TYPES)
+    proc = MessageProcessor(MODEL, PipelineConfig(), TYPES)
     for stamp, fid, force, torque in wrenches:
         proc.add_wrench(wrench_message(TYPES, stamp * 1_000_000, fid, force, torque))
     for stamp, fid, p, q, v, w, a, wd, order in samples:
@@ -75,7 +76,7 @@ def test_no_input_raises_or_publishes_a_bad_force(samples, wrenches) -> None:
 
 def test_a_valid_sample_among_garbage_is_computed_exactly() -> None:
     """A good sample after rejected ones is computed as the core computes it."""
-    proc = DynamicsProcessor(MODEL, PipelineConfig(), TYPES)
+    proc = MessageProcessor(MODEL, PipelineConfig(), TYPES)
     bad = motion_messages(TYPES, 1, 'base', (np.nan, 0, 1), (0, 0, 0, 1), (0, 0, 0),
                           (0, 0, 0), (0, 0, 0), (0, 0, 0))
     for m, add in zip(bad, (proc.add_pose, proc.add_twist, proc.add_accel)):

@@ -14,20 +14,15 @@
 """pm5dyn-paper's figures and CSVs: valid PNGs, the columns, and the t = 0 symmetry."""
 
 import csv
-import os
 from pathlib import Path
 import struct
-import sys
 
 import numpy as np
+from offline_helpers import run_module
+from pm5dyn_ros.offline.csvout import COLUMNS
+from pm5dyn_ros.offline.plots import DPI, FIGSIZE, SeriesRecorder
 import pytest
 
-from pm5dyn_ros.csvout import COLUMNS
-from pm5dyn_ros.plots import DPI, FIGSIZE, SeriesRecorder
-
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-
-from offline_helpers import run_module  # noqa: E402
 
 RATE = 100
 
@@ -45,7 +40,7 @@ def png_size(path: Path) -> tuple:
 @pytest.fixture(scope='module')
 def paper(tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp('paper')
-    r = run_module('paper_cli', '--out', out, '--rate', RATE)
+    r = run_module('paper', '--out', out, '--rate', RATE)
     assert r.returncode == 0, r.stderr
     return out
 
@@ -82,7 +77,7 @@ def test_case_a_symmetry_at_t0(paper: Path) -> None:
 
 
 def test_paper_outputs_are_byte_identical(paper: Path, tmp_path: Path) -> None:
-    r = run_module('paper_cli', '--out', tmp_path, '--rate', RATE, '--cases', 'b')
+    r = run_module('paper', '--out', tmp_path, '--rate', RATE, '--cases', 'b')
     assert r.returncode == 0, r.stderr
     assert (tmp_path / 'paper_b.csv').read_bytes() == (paper / 'paper_b.csv').read_bytes()
     assert (tmp_path / 'paper_b.png').read_bytes() == (paper / 'paper_b.png').read_bytes()

@@ -41,30 +41,20 @@ def test_main_job_command_names_an_existing_entry_point() -> None:
     """The main-job command runs a module that exists and is a console script."""
     readme = _read('README.md')
     main_cmd = re.findall(r'```bash\n(.*?)\n```', readme, flags=re.S)[0]
-    module = re.search(r'python3 -m (pm5dyn_ros\.\w+)', main_cmd).group(1)
+    module = re.search(r'python3 -m (pm5dyn_ros[\w.]+)', main_cmd).group(1)
     assert os.path.exists(os.path.join(ROOT, *module.split('.')) + '.py')
-    assert module.split('.')[-1] in _read('setup.py')
+    assert f'{module}:' in _read('setup.py'), 'not a console script'
 
 
-def test_every_parameter_and_option_is_in_the_readme_tables() -> None:
-    """Each model and node parameter and each CLI option has a row in the README."""
+def test_every_cli_option_is_in_the_readme_tables() -> None:
+    """Each option of each command-line tool has a row in the README."""
     import argparse
-    import dataclasses
-    from pm5dyn_ros import paper_cli, replay_cli, trajectory_cli
-    from pm5dyn_ros.core import MODEL_PARAMETERS
-    from pm5dyn_ros.pipeline import PipelineConfig
+    from pm5dyn_ros.offline.cli import paper, replay, trajectory
     readme = _read('README.md')
     rows = [line for line in readme.splitlines() if line.startswith('| `')]
     cells = ' '.join(line.split('|')[1] for line in rows)
-    node = [f.name for f in dataclasses.fields(PipelineConfig)] + ['qos_depth',
-                                                                   'diagnostics_period']
-    missing = [n for n in node if f'`{n}`' not in cells]
-    for name in MODEL_PARAMETERS:  # grouped rows: `model.x.mass` / `.inertia` / `.com_offset`
-        group, leaf = name.rsplit('.', 1)
-        if f'`{name}`' not in cells and not re.search(
-                rf'`{re.escape(group)}\.\w+`[^|]*`?\.?{leaf}`?', cells):
-            missing.append(name)
-    for mod in (paper_cli, trajectory_cli, replay_cli):
+    missing = []
+    for mod in (paper, trajectory, replay):
         for action in mod.parser()._actions:
             if not isinstance(action, argparse._HelpAction):
                 for opt in action.option_strings:

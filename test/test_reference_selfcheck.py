@@ -230,7 +230,8 @@ def test_power_balance_and_m1_generic(model: Dict[str, Any], t: float) -> None:
 
 @pytest.mark.parametrize('t', GENERIC_TIMES[::2])
 def test_jourdain_virtual_power(model: Dict[str, Any], t: float) -> None:
-    """The Newton-Euler solution does zero net virtual power in all 5 admissible directions.
+    """
+    The Newton-Euler solution does zero net virtual power in all 5 admissible directions.
 
     For each unit task velocity e_i at the same pose the admissible body velocities come
     from the oracle's own kinematics; sum(f dl) + dP_ext + dP_grav must equal
@@ -284,7 +285,8 @@ def test_load_linearity(model: Dict[str, Any]) -> None:
 # --------------------------------------------------------------------------------------
 @pytest.mark.parametrize('t', GENERIC_TIMES[::2])
 def test_pinocchio_body_wrenches(model: Dict[str, Any], t: float) -> None:
-    """Each body's inertial wrench and kinetic energy agree with pinocchio's algebra.
+    """
+    Each body's inertial wrench and kinetic energy agree with pinocchio's algebra.
 
     In the fixed frame at O_A a body has spatial velocity v = (v_c - w x c, w) and
     spatial acceleration a = (a_c - wd x c - w x v_c, wd); pinocchio's I a + v x* (I v)
@@ -306,7 +308,8 @@ def test_pinocchio_body_wrenches(model: Dict[str, Any], t: float) -> None:
 
 @pytest.mark.parametrize('t', GENERIC_TIMES[::2])
 def test_pinocchio_joint_placements(model: Dict[str, Any], t: float) -> None:
-    """The UPU chain's body orientations compose from single-axis joint rotations.
+    """
+    The UPU chain's body orientations compose from single-axis joint rotations.
 
     With pin.log3 the rotation of the base cross relative to its home orientation is about
     u1, cylinder relative to base cross and platform cross relative to piston are about

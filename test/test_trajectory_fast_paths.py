@@ -11,11 +11,12 @@
 # WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
 # See the License for the specific language governing permissions and
 # limitations under the License.
-"""The fast paths of the desired_trajectory input and its outputs.
+"""
+The desired_trajectory input's edge cases: times, readers, wrenches.
 
-Reused input Durations (and when they are not reused), the keyword-argument point
-construction (rclpy-like classes), the one-point float reader against the field-by-field
-one, the one-wrench shortcut of ``wrenches_at``, and the batch rules when some points are
+Unnormalised input durations (normalised outputs), partial output, rclpy-like keyword-only
+classes in the builder, the one-point float reader against the field-by-field rule, the
+one-wrench lookup of a trajectory's points, and the batch rules when some points are
 refused before computing.
 """
 
@@ -23,17 +24,16 @@ import dataclasses
 import math
 
 import numpy as np
+from pm5dyn_ros import paper
+from pm5dyn_ros.codec.builders import OutputBuilder, task_trajectory_message, wrench_message
+from pm5dyn_ros.codec.message_classes import MessageTypes
+from pm5dyn_ros.codec.objects import trajectory_rows
+from pm5dyn_ros.codec.stamps import stamp_to_ns
+from pm5dyn_ros.core import default_model, inverse_dynamics
+from pm5dyn_ros.pipeline import MessageError, MessageProcessor, PipelineConfig
+from pm5dyn_ros.pipeline.rules import checked_point, checked_trajectory, STAND_IN_ROW
 import pytest
 from rosbags.typesys import get_typestore, Stores
-
-from pm5dyn_ros import paper
-from pm5dyn_ros.core import default_model, inverse_dynamics, inverse_dynamics_batch
-from pm5dyn_ros.messages import (
-    MessageError, MessageTypes, OutputBuilder, STAND_IN_ROW, stamp_to_ns,
-    task_trajectory_message, trajectory_arrays, trajectory_point_sample,
-    trajectory_point_values, wrench_message,
-)
-from pm5dyn_ros.pipeline import DynamicsProcessor, PipelineConfig
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 TYPES = MessageTypes.from_rosbags(TYPESTORE)
@@ -53,20 +53,7 @@ def _times_of(points):
     return [stamp_to_ns(p.time_from_start) for p in points]
 
 
-# ----------------------------------------------------------------------- Durations
-
-@pytest.mark.parametrize('n', [1, 5])
-def test_normalised_input_durations_are_reused(n):
-    msg, tfs = _chunk(0.2 + np.arange(n) / 1000.0)
-    out = DynamicsProcessor(MODEL, types=TYPES).add_trajectory(msg)
-    jt, tt = out.outputs.joint_trajectory, out.outputs.constraint_torque_trajectory
-    for k, point in enumerate(msg.points):
-        assert jt.points[k].time_from_start is point.time_from_start
-        assert tt.points[k].time_from_start is point.time_from_start
-    assert _times_of(jt.points) == _times_of(tt.points) == tfs.tolist()
-    TYPESTORE.serialize_cdr(jt, jt.__msgtype__)
-    TYPESTORE.serialize_cdr(tt, tt.__msgtype__)
-
+# ----------------------------------------------------------------------- times
 
 @pytest.mark.parametrize('n', [1, 4])
 def test_unnormalised_input_durations_are_rebuilt_normalised(n):
@@ -74,34 +61,31 @@ def test_unnormalised_input_durations_are_rebuilt_normalised(n):
     for point in msg.points:  # the same time, written as sec - 1 and nanosec + 1e9
         d = point.time_from_start
         point.time_from_start = TYPES.Duration(sec=d.sec - 1, nanosec=d.nanosec + NS)
-    out = DynamicsProcessor(MODEL, types=TYPES).add_trajectory(msg)
+    out = MessageProcessor(MODEL, types=TYPES).add_trajectory(msg)
     assert out.rejections == ()
     for m in (out.outputs.joint_trajectory, out.outputs.constraint_torque_trajectory):
-        for point, sent in zip(m.points, msg.points):
-            assert point.time_from_start is not sent.time_from_start
+        for point in m.points:
             assert 0 <= point.time_from_start.nanosec < NS
         assert _times_of(m.points) == tfs.tolist()
     assert out.point_times_ns == tuple((tfs + STAMP).tolist())
 
 
-def test_partial_output_reuses_the_durations_of_the_published_points():
+def test_partial_output_keeps_the_times_of_the_published_points():
     msg, tfs = _chunk(0.3 + np.arange(6) / 1000.0)
     msg.points[2].velocities[0].linear.x = math.nan
     msg.points[4].transforms[0].rotation.w = 0.0
     msg.points[4].transforms[0].rotation.x = 0.0
     msg.points[4].transforms[0].rotation.y = 0.0
     msg.points[4].transforms[0].rotation.z = 0.0
-    proc = DynamicsProcessor(MODEL, PipelineConfig(trajectory_partial_output=True), TYPES)
+    proc = MessageProcessor(MODEL, PipelineConfig(trajectory_partial_output=True), TYPES)
     out = proc.add_trajectory(msg)
     assert [(r.index, r.code) for r in out.rejections] == [(2, 'invalid_input'),
                                                            (4, 'zero_quaternion')]
     good = [0, 1, 3, 5]
     assert out.published == tuple(good)
     for m in (out.outputs.joint_trajectory, out.outputs.constraint_torque_trajectory):
-        assert [p.time_from_start for p in m.points] == [msg.points[i].time_from_start
-                                                         for i in good]
         assert _times_of(m.points) == tfs[good].tolist()
-    full = DynamicsProcessor(MODEL, types=TYPES).add_trajectory(_chunk(
+    full = MessageProcessor(MODEL, types=TYPES).add_trajectory(_chunk(
         0.3 + np.arange(6) / 1000.0)[0])
     for k, i in enumerate(good):
         np.testing.assert_array_equal(out.outputs.joint_trajectory.points[k].effort,
@@ -109,28 +93,14 @@ def test_partial_output_reuses_the_durations_of_the_published_points():
     assert proc.stats().trajectories_partial == 1 and proc.stats().computed == 4
 
 
-def test_builder_rebuilds_durations_of_another_class_and_takes_scalar_times():
+def test_builder_takes_a_one_sample_result():
     builder = OutputBuilder(TYPES, ['a', 'b', 'c', 'd', 'e'], 'base')
-    x, xd, xdd = paper.circle_trajectory(np.array([0.1, 0.2]))
-    res = inverse_dynamics_batch(MODEL, x, xd, xdd)
-
-    @dataclasses.dataclass
-    class OtherDuration:
-        sec: int
-        nanosec: int
-
-    tfs = np.array([5, NS + 7], dtype=np.int64)
-    others = [OtherDuration(0, 5), OtherDuration(1, 7)]
-    out = builder.trajectory(STAMP, res, tfs, None, others)
-    for m in (out.joint_trajectory, out.constraint_torque_trajectory):
-        assert all(type(p.time_from_start) is TYPES.Duration for p in m.points)
-        assert _times_of(m.points) == tfs.tolist()
+    x, xd, xdd = paper.circle_trajectory(np.array([0.1]))
     one = inverse_dynamics(MODEL, x[0], xd[0], xdd[0])
-    for tfs_one in (2 * NS + 3, np.int64(2 * NS + 3), np.array(2 * NS + 3), [2 * NS + 3]):
-        single = builder.trajectory(STAMP, one, tfs_one)
-        assert _times_of(single.joint_trajectory.points) == [2 * NS + 3]
-        np.testing.assert_array_equal(single.joint_trajectory.points[0].effort, one.f)
-        assert single.constraint_torque_trajectory.points[0].effort[0] == one.tau_c
+    single = builder.trajectory(STAMP, one, [2 * NS + 3])
+    assert _times_of(single.joint_trajectory.points) == [2 * NS + 3]
+    np.testing.assert_array_equal(single.joint_trajectory.points[0].effort, one.f)
+    assert single.constraint_torque_trajectory.points[0].effort[0] == one.tau_c
 
 
 class _KeywordPoint:
@@ -143,15 +113,15 @@ class _KeywordPoint:
 def test_keyword_only_point_classes_get_the_same_points():
     kw_types = dataclasses.replace(TYPES, JointTrajectoryPoint=_KeywordPoint)
     msg, tfs = _chunk(0.4 + np.arange(5) / 1000.0)
-    fast = DynamicsProcessor(MODEL, types=TYPES).add_trajectory(msg)
-    slow = DynamicsProcessor(MODEL, types=kw_types).add_trajectory(msg)
+    fast = MessageProcessor(MODEL, types=TYPES).add_trajectory(msg)
+    slow = MessageProcessor(MODEL, types=kw_types).add_trajectory(msg)
     for name in ('joint_trajectory', 'constraint_torque_trajectory'):
         a, b = getattr(fast.outputs, name).points, getattr(slow.outputs, name).points
         assert len(a) == len(b) == 5 and all(isinstance(p, _KeywordPoint) for p in b)
         for p, q in zip(a, b):
             for field in ('positions', 'velocities', 'accelerations', 'effort'):
                 np.testing.assert_array_equal(getattr(p, field), getattr(q, field))
-            assert p.time_from_start is q.time_from_start
+            assert stamp_to_ns(p.time_from_start) == stamp_to_ns(q.time_from_start)
 
 
 # ----------------------------------------------------------------------- readers
@@ -159,42 +129,47 @@ def test_keyword_only_point_classes_get_the_same_points():
 @pytest.mark.parametrize('short', [[0], [3], [1, 4]])
 def test_points_without_the_joint_leave_the_other_rows_as_read(short):
     msg, tfs = _chunk(0.6 + np.arange(5) / 1000.0)
-    whole = trajectory_arrays(msg, 0, 1e-3)
+    whole, _ = checked_trajectory(trajectory_rows(msg, 'platform'), 1e-3)
     for i in short:
         msg.points[i].accelerations = []
-    chunk = trajectory_arrays(msg, 0, 1e-3)
-    assert [(i, e.field) for i, e in chunk.errors] == [
+    decoded = trajectory_rows(msg, 'platform')
+    rows, errors = checked_trajectory(decoded, 1e-3)
+    assert [(i, e.field) for i, e in errors] == [
         (i, f'desired_trajectory.points[{i}].accelerations') for i in short]
     good = [i for i in range(5) if i not in short]
-    np.testing.assert_array_equal(chunk.rows[good], whole.rows[good])
-    np.testing.assert_array_equal(chunk.rows[short], np.tile(STAND_IN_ROW, (len(short), 1)))
-    np.testing.assert_array_equal(chunk.time_from_start_ns, tfs)
-    assert [d is p.time_from_start for d, p in zip(chunk.durations, msg.points)] == [True] * 5
+    np.testing.assert_array_equal(rows[good], whole[good])
+    np.testing.assert_array_equal(rows[short], np.tile(STAND_IN_ROW, (len(short), 1)))
+    np.testing.assert_array_equal(decoded.time_from_start_ns, tfs)
 
 
 def _one_point():
     msg, _ = _chunk([0.25])
-    return msg.points[0]
+    return msg
 
 
-def test_float_reader_equals_the_samples():
-    point = _one_point()
-    v = trajectory_point_values(point, 0, 0, 1e-3)
-    pose, twist, accel = trajectory_point_sample(point, 0, 0, STAMP, 'base', 1e-3)
-    assert v == (pose.position + pose.orientation + twist.linear + twist.angular
-                 + accel.linear + accel.angular)
-    assert all(type(c) is float for c in v)
-    q = point.transforms[0].rotation
+def _points(msg, copies):
+    """Return the message with its one point repeated ``copies`` times, decoded."""
+    msg.points = msg.points * copies
+    return trajectory_rows(msg, 'platform')
+
+
+def test_float_reader_equals_the_array_reader():
+    msg = _one_point()
+    v = checked_point(trajectory_rows(msg, 'platform'), 0, 1e-3)
+    rows, errors = checked_trajectory(_points(msg, 2), 1e-3)
+    assert [e.code for _, e in errors] == ['time_not_increasing']  # the same point twice
+    assert v == tuple(rows[0]) == tuple(rows[1]) and all(type(c) is float for c in v)
+    q = msg.points[0].transforms[0].rotation
     q.x, q.y, q.z, q.w = q.x * 1.0005, q.y * 1.0005, q.z * 1.0005, q.w * 1.0005
-    v = trajectory_point_values(point, 0, 0, 1e-3)
+    v = checked_point(trajectory_rows(msg, 'platform'), 0, 1e-3)
     assert math.sqrt(sum(c * c for c in v[3:7])) == pytest.approx(1.0, abs=1e-15)
 
 
 def test_float_reader_accepts_finite_numbers_whose_sum_overflows():
-    point = _one_point()
-    point.velocities[0].linear.x = 1e308
-    point.velocities[0].linear.y = 1e308
-    v = trajectory_point_values(point, 0, 0, 1e-3)
+    msg = _one_point()
+    msg.points[0].velocities[0].linear.x = 1e308
+    msg.points[0].velocities[0].linear.y = 1e308
+    v = checked_point(trajectory_rows(msg, 'platform'), 0, 1e-3)
     assert v[7:9] == (1e308, 1e308)
 
 
@@ -207,29 +182,30 @@ def test_float_reader_accepts_finite_numbers_whose_sum_overflows():
      'desired_trajectory.points[3].transforms[0].rotation', 'unnormalized_quaternion'),
 ])
 def test_float_reader_names_the_bad_field(edit, field, code):
-    point = _one_point()
+    msg = _one_point()
     group, part, axis, value = edit
-    setattr(getattr(getattr(point, group)[0], part), axis, value)
+    setattr(getattr(getattr(msg.points[0], group)[0], part), axis, value)
+    decoded = _points(msg, 4)
     with pytest.raises(MessageError) as info:
-        trajectory_point_values(point, 0, 3, 1e-3)
+        checked_point(decoded, 3, 1e-3)
     assert info.value.field == field and info.value.code == code
-    with pytest.raises(MessageError) as sample:
-        trajectory_point_sample(point, 0, 3, STAMP, 'base', 1e-3)
-    assert str(sample.value) == str(info.value)
+    _, errors = checked_trajectory(decoded, 1e-3)
+    assert [str(e) for _, e in errors] == [str(info.value).replace('points[3]', f'points[{k}]')
+                                           for k in range(4)]
 
 
 def test_float_reader_names_a_missing_entry():
-    point = _one_point()
-    point.accelerations = []
+    msg = _one_point()
+    msg.points[0].accelerations = []
     with pytest.raises(MessageError) as info:
-        trajectory_point_values(point, 0, 0, 1e-3)
+        checked_point(trajectory_rows(msg, 'platform'), 0, 1e-3)
     assert info.value.field == 'desired_trajectory.points[0].accelerations'
 
 
 def test_one_point_rejection_keeps_nan_state_and_counts():
     msg, tfs = _chunk([0.25])
     msg.points[0].velocities[0].angular.x = math.nan
-    proc = DynamicsProcessor(MODEL, types=TYPES)
+    proc = MessageProcessor(MODEL, types=TYPES)
     out = proc.add_trajectory(msg)
     assert out.outputs is None and out.published == ()
     assert [(r.index, r.code) for r in out.rejections] == [(0, 'invalid_input')]
@@ -242,11 +218,11 @@ def test_one_point_rejection_keeps_nan_state_and_counts():
 
 def test_chunk_task_states_equal_one_point_task_states():
     msg, tfs = _chunk(0.5 + np.arange(4) / 1000.0)
-    chunk = DynamicsProcessor(MODEL, types=TYPES).add_trajectory(msg)
+    chunk = MessageProcessor(MODEL, types=TYPES).add_trajectory(msg)
     assert chunk.x.shape == (4, 5)
     for k in range(4):
         one, _ = _chunk([0.5 + k / 1000.0])
-        out = DynamicsProcessor(MODEL, types=TYPES).add_trajectory(one)
+        out = MessageProcessor(MODEL, types=TYPES).add_trajectory(one)
         np.testing.assert_allclose(chunk.x[k], out.x[0], rtol=1e-12, atol=1e-15)
 
 
@@ -254,10 +230,10 @@ def test_chunk_task_states_equal_one_point_task_states():
 
 @pytest.mark.parametrize('frame', ['platform', 'base'])
 def test_one_wrench_for_every_point(frame):
-    proc = DynamicsProcessor(MODEL, types=TYPES)
+    proc = MessageProcessor(MODEL, types=TYPES)
     proc.add_wrench(wrench_message(TYPES, STAMP - 10, frame, (1.0, 2.0, 3.0), (4.0, 5.0, 6.0)))
     times = STAMP + np.arange(5, dtype=np.int64) * 1000
-    w = proc.wrenches_at(times)
+    w = proc.processor.wrenches.lookup_times(times)
     np.testing.assert_array_equal(w.force, np.tile([1.0, 2.0, 3.0], (5, 1)))
     np.testing.assert_array_equal(w.moment, np.tile([4.0, 5.0, 6.0], (5, 1)))
     assert w.in_platform.tolist() == [frame == 'platform'] * 5
@@ -270,11 +246,11 @@ def test_one_wrench_for_every_point(frame):
 def test_expired_wrench_not_counted_for_refused_points():
     msg, tfs = _chunk(np.array([0.0, 0.2, 0.3, 0.4]))
     msg.points[2].transforms[0].translation.x = math.nan
-    proc = DynamicsProcessor(MODEL, PipelineConfig(trajectory_partial_output=True), TYPES)
+    proc = MessageProcessor(MODEL, PipelineConfig(trajectory_partial_output=True), TYPES)
     proc.add_wrench(wrench_message(TYPES, STAMP, 'platform', (1.0, 0.0, 0.0),
                                    (0.0, 0.0, 0.0)))
     out = proc.add_trajectory(msg)
     assert [(r.index, r.code) for r in out.rejections] == [(2, 'invalid_input')]
-    assert [w.code for w in out.warnings] == ['wrench_expired']
+    assert [w.code for w in out.notices] == ['wrench_expired']
     assert proc.stats().wrench_expired == 2  # points 1 and 3; point 2 was refused
     assert out.published == (0, 1, 3)

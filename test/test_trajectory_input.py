@@ -11,7 +11,8 @@
 # WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
 # See the License for the specific language governing permissions and
 # limitations under the License.
-"""The desired_trajectory input (MultiDOFJointTrajectory) on rosbags Jazzy messages.
+"""
+The desired_trajectory input (MultiDOFJointTrajectory) on rosbags Jazzy messages.
 
 Conversion, chunk (batch) results against the single-sample path point by point, stamps
 and time_from_start, per-point rejection (whole message vs partial output), the wrench
@@ -21,18 +22,22 @@ rule per point, diagnostics.
 import math
 
 import numpy as np
+from pm5dyn_ros import paper
+from pm5dyn_ros.codec.builders import (
+    task_messages, task_trajectory_message, trajectory_message, wrench_message,
+)
+from pm5dyn_ros.codec.message_classes import MessageTypes
+from pm5dyn_ros.codec.objects import trajectory_rows
+from pm5dyn_ros.codec.stamps import stamp_to_ns
+from pm5dyn_ros.codec.values import ACCELERATION, OMEGA, OMEGA_DOT, ORIENTATION, POSITION
+from pm5dyn_ros.codec.values import VELOCITY
+from pm5dyn_ros.core import default_model, inverse_dynamics_batch, WrenchFrame
+from pm5dyn_ros.core.kinematics import platform_motion, quaternion_from_matrix
+from pm5dyn_ros.pipeline import MessageError, MessageProcessor, PipelineConfig
+from pm5dyn_ros.pipeline.diagnostics import DiagnosticsReporter, ERROR
+from pm5dyn_ros.pipeline.rules import checked_trajectory
 import pytest
 from rosbags.typesys import get_typestore, Stores
-
-from pm5dyn_ros import paper
-from pm5dyn_ros.core import default_model, inverse_dynamics_batch, WrenchFrame
-from pm5dyn_ros.core.kinematics import platform_motion
-from pm5dyn_ros.diagnostics import DiagnosticsReporter, ERROR
-from pm5dyn_ros.messages import (
-    MessageError, MessageTypes, quaternion_from_matrix, stamp_to_ns, task_messages,
-    task_trajectory_message, trajectory_arrays, trajectory_message, wrench_message,
-)
-from pm5dyn_ros.pipeline import DynamicsProcessor, PipelineConfig
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 TYPES = MessageTypes.from_rosbags(TYPESTORE)
@@ -51,7 +56,7 @@ def _chunk(times, stamp=STAMP, joint='platform', frame='base', model=MODEL):
 
 def _single_path(x, xd, xdd, times_ns, wrenches=()):
     """Results of the three-topic (float) path, one sample per point."""
-    proc = DynamicsProcessor(MODEL, types=TYPES)
+    proc = MessageProcessor(MODEL, types=TYPES)
     out = []
     for i, t in enumerate(times_ns):
         for w in wrenches:
@@ -92,20 +97,21 @@ def test_conversion_reads_the_platform_joint_among_others():
         p.transforms.insert(0, q.transforms[0])
         p.velocities.insert(0, q.velocities[0])
         p.accelerations.insert(0, q.accelerations[0])
-    chunk = trajectory_arrays(msg, 1, 1e-3)
-    assert chunk.errors == () and len(chunk) == 3 and chunk.joint_index == 1
-    np.testing.assert_array_equal(chunk.time_from_start_ns, tfs)
+    decoded = trajectory_rows(msg, 'platform')
+    rows, errors = checked_trajectory(decoded, 1e-3)
+    assert errors == () and len(decoded) == 3 and decoded.joint_index == 1
+    np.testing.assert_array_equal(decoded.time_from_start_ns, tfs)
     m = platform_motion(MODEL, list(x.T), list(xd.T), list(xdd.T))
-    np.testing.assert_allclose(chunk.position, np.column_stack(m.p), atol=1e-15)
-    np.testing.assert_allclose(chunk.velocity, np.column_stack(m.vel), atol=1e-15)
-    np.testing.assert_allclose(chunk.omega, np.column_stack(m.omega), atol=1e-15)
-    np.testing.assert_allclose(chunk.acceleration, np.column_stack(m.acc), atol=1e-15)
-    np.testing.assert_allclose(chunk.omega_dot, np.column_stack(m.omega_d), atol=1e-15)
+    np.testing.assert_allclose(rows[:, POSITION], np.column_stack(m.p), atol=1e-15)
+    np.testing.assert_allclose(rows[:, VELOCITY], np.column_stack(m.vel), atol=1e-15)
+    np.testing.assert_allclose(rows[:, OMEGA], np.column_stack(m.omega), atol=1e-15)
+    np.testing.assert_allclose(rows[:, ACCELERATION], np.column_stack(m.acc), atol=1e-15)
+    np.testing.assert_allclose(rows[:, OMEGA_DOT], np.column_stack(m.omega_d), atol=1e-15)
     rot = np.array(m.rot).transpose(2, 0, 1)
     for k in range(3):
-        np.testing.assert_allclose(chunk.orientation[k], quaternion_from_matrix(rot[k]),
+        np.testing.assert_allclose(rows[k, ORIENTATION], quaternion_from_matrix(rot[k]),
                                    atol=1e-15)
-    proc = DynamicsProcessor(MODEL, types=TYPES)
+    proc = MessageProcessor(MODEL, types=TYPES)
     out = proc.add_trajectory(msg)
     _assert_points_equal(out.outputs, _single_path(x, xd, xdd, tfs + STAMP))
 
@@ -114,9 +120,9 @@ def test_unnormalized_quaternion_normalized_like_three_topics():
     msg, *_ = _chunk([0.1, 0.2])
     q = msg.points[1].transforms[0].rotation
     q.x, q.y, q.z, q.w = q.x * 1.0004, q.y * 1.0004, q.z * 1.0004, q.w * 1.0004
-    chunk = trajectory_arrays(msg, 0, 1e-3)
-    assert chunk.errors == ()
-    np.testing.assert_allclose(np.linalg.norm(chunk.orientation, axis=1), 1.0, rtol=1e-15)
+    rows, errors = checked_trajectory(trajectory_rows(msg, 'platform'), 1e-3)
+    assert errors == ()
+    np.testing.assert_allclose(np.linalg.norm(rows[:, ORIENTATION], axis=1), 1.0, rtol=1e-15)
 
 
 @pytest.mark.parametrize('code,edit', [
@@ -127,7 +133,7 @@ def test_unnormalized_quaternion_normalized_like_three_topics():
 def test_whole_message_problems_rejected(code, edit):
     msg, *_ = _chunk([0.1, 0.2])
     edit(msg)
-    proc = DynamicsProcessor(MODEL, types=TYPES)
+    proc = MessageProcessor(MODEL, types=TYPES)
     out = proc.add_trajectory(msg)
     assert out.outputs is None and len(out.rejections) == 1
     assert out.rejections[0].code == code and out.rejections[0].index is None
@@ -145,10 +151,10 @@ def test_chunk_equals_single_sample_path_point_by_point(case):
     load = paper.LOAD_CASES[case]
     wrenches = [(int(tfs[0]) + STAMP, 'platform', load.force, load.moment)]
     single = _single_path(x, xd, xdd, tfs + STAMP, wrenches)
-    proc = DynamicsProcessor(MODEL, types=TYPES)
+    proc = MessageProcessor(MODEL, types=TYPES)
     proc.add_wrench(wrench_message(TYPES, *wrenches[0]))
     out = proc.add_trajectory(msg)
-    assert out.rejections == () and out.warnings == ()
+    assert out.rejections == () and out.notices == ()
     _assert_points_equal(out.outputs, single)
     assert proc.stats().computed == len(times)
     assert proc.stats().trajectories_computed == 1
@@ -159,7 +165,7 @@ def test_one_point_messages_equal_single_sample_path():
     x, xd, xdd = paper.circle_trajectory(times)
     stamps = STAMP + np.round(times * NS).astype(np.int64)
     single = _single_path(x, xd, xdd, stamps)
-    proc = DynamicsProcessor(MODEL, types=TYPES)
+    proc = MessageProcessor(MODEL, types=TYPES)
     for i, stamp in enumerate(stamps):
         # stamp + time_from_start is the point time, split differently each time
         tfs = i * 1000
@@ -177,7 +183,7 @@ def test_one_point_messages_equal_single_sample_path():
 def test_stamps_time_from_start_and_names_preserved():
     msg, tfs, *_ = _chunk([0.0, 0.25, 0.5, 1.75])
     config = PipelineConfig(joint_names=('a', 'b', 'c', 'd', 'e'), constraint_joint='tc')
-    out = DynamicsProcessor(MODEL, config, TYPES).add_trajectory(msg)
+    out = MessageProcessor(MODEL, config, TYPES).add_trajectory(msg)
     jt, tt = out.outputs.joint_trajectory, out.outputs.constraint_torque_trajectory
     assert list(jt.joint_names) == ['a', 'b', 'c', 'd', 'e'] and list(tt.joint_names) == ['tc']
     for m in (jt, tt):
@@ -198,7 +204,7 @@ def test_bad_points_reject_message_or_are_left_out(partial):
     msg, tfs, x, xd, xdd = _chunk(times)
     _nan_point(msg, 3)
     msg.points[5].transforms[0].translation.z = 1.45  # beyond the strokes
-    proc = DynamicsProcessor(MODEL, PipelineConfig(trajectory_partial_output=partial), TYPES)
+    proc = MessageProcessor(MODEL, PipelineConfig(trajectory_partial_output=partial), TYPES)
     out = proc.add_trajectory(msg)
     assert [(r.index, r.code) for r in out.rejections] == [(3, 'invalid_input'),
                                                            (5, 'stroke_limit')]
@@ -235,19 +241,19 @@ def test_bad_point_text_equals_one_point_message_text():
     msg.points[1].transforms[0].rotation.x = 0.0
     msg.points[1].transforms[0].rotation.y = 0.0
     msg.points[1].transforms[0].rotation.z = 0.0
-    chunk_out = DynamicsProcessor(MODEL, types=TYPES).add_trajectory(msg)
+    chunk_out = MessageProcessor(MODEL, types=TYPES).add_trajectory(msg)
     assert [r.code for r in chunk_out.rejections] == ['invalid_input', 'zero_quaternion']
     one = task_trajectory_message(TYPES, MODEL, STAMP, 'base', 'platform', tfs[:1], x[:1],
                                   xd[:1], xdd[:1])
     _nan_point(one, 0)
-    one_out = DynamicsProcessor(MODEL, types=TYPES).add_trajectory(one)
+    one_out = MessageProcessor(MODEL, types=TYPES).add_trajectory(one)
     assert one_out.rejections == chunk_out.rejections[:1]
 
 
 def test_time_from_start_must_increase():
     msg, *_ = _chunk([0.1, 0.2, 0.3])
     msg.points[2].time_from_start = msg.points[1].time_from_start
-    out = DynamicsProcessor(MODEL, types=TYPES).add_trajectory(msg)
+    out = MessageProcessor(MODEL, types=TYPES).add_trajectory(msg)
     assert [(r.index, r.code) for r in out.rejections] == [(2, 'time_not_increasing')]
     assert out.outputs is None
 
@@ -255,7 +261,7 @@ def test_time_from_start_must_increase():
 def test_missing_velocity_rejected():
     msg, *_ = _chunk([0.1, 0.2])
     msg.points[1].velocities = []
-    out = DynamicsProcessor(MODEL, types=TYPES).add_trajectory(msg)
+    out = MessageProcessor(MODEL, types=TYPES).add_trajectory(msg)
     assert [(r.index, r.code) for r in out.rejections] == [(1, 'invalid_input')]
     assert 'points[1].velocities' in out.rejections[0].message
 
@@ -270,11 +276,11 @@ def test_euler_singularity_and_yaw_rule_per_point():
     zeros = np.zeros((n, 3))
     msg = trajectory_message(TYPES, STAMP, 'base', 'platform', [0, 1, 2], pos, quat, zeros,
                              zeros, zeros, zeros)
-    out = DynamicsProcessor(MODEL, types=TYPES).add_trajectory(msg)
+    out = MessageProcessor(MODEL, types=TYPES).add_trajectory(msg)
     assert [(r.index, r.code) for r in out.rejections] == [(1, 'euler_singularity')]
-    assert [w.code for w in out.warnings] == ['yaw_disagreement']
-    assert 'points[2].transforms[0].rotation yaw' in out.warnings[0].message
-    strict = DynamicsProcessor(MODEL, PipelineConfig(strict_yaw=True), TYPES)
+    assert [w.code for w in out.notices] == ['yaw_disagreement']
+    assert 'points[2].transforms[0].rotation yaw' in out.notices[0].message
+    strict = MessageProcessor(MODEL, PipelineConfig(strict_yaw=True), TYPES)
     out = strict.add_trajectory(msg)
     assert [(r.index, r.code) for r in out.rejections] == [(1, 'euler_singularity'),
                                                            (2, 'yaw_disagreement')]
@@ -290,7 +296,7 @@ def test_wrench_looked_up_per_point_time():
     switch = int(point_times[7]) + 1        # second wrench from point 8 on, in {A}
     wrenches = [(int(point_times[0]), 'platform', load.force, load.moment),
                 (switch, 'base', (10.0, -20.0, 30.0), (1.0, 2.0, -3.0))]
-    proc = DynamicsProcessor(MODEL, types=TYPES)
+    proc = MessageProcessor(MODEL, types=TYPES)
     for w in wrenches:
         proc.add_wrench(wrench_message(TYPES, *w))
     out = proc.add_trajectory(msg)
@@ -310,10 +316,10 @@ def test_expired_wrench_gives_zero_and_warns_per_point():
     times = np.array([0.0, 0.05, 0.2, 0.3])
     msg, tfs, x, xd, xdd = _chunk(times)
     load = paper.LOAD_CASES['b']
-    proc = DynamicsProcessor(MODEL, types=TYPES)
+    proc = MessageProcessor(MODEL, types=TYPES)
     proc.add_wrench(wrench_message(TYPES, STAMP, 'platform', load.force, load.moment))
     out = proc.add_trajectory(msg)
-    assert [w.code for w in out.warnings] == ['wrench_expired']
+    assert [w.code for w in out.notices] == ['wrench_expired']
     assert proc.stats().wrench_expired == 2        # points 2 and 3 (> 0.1 s old)
     zero = inverse_dynamics_batch(MODEL, x, xd, xdd)
     loaded = inverse_dynamics_batch(MODEL, x, xd, xdd, np.tile(load.force, (4, 1)),

@@ -11,7 +11,8 @@
 # WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
 # See the License for the specific language governing permissions and
 # limitations under the License.
-"""Measure the core's agreement with the independent reference (docs/validation.md).
+"""
+Measure the core's agreement with the independent reference (docs/validation.md).
 
     python3 tools/validation_report.py [--states 500]
 
@@ -30,10 +31,9 @@ import numpy as np
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.join(HERE, '..', 'test'))
 
-import reference_dynamics as rd  # noqa: E402
-
 from pm5dyn_ros.core import default_model, inverse_dynamics, Model  # noqa: E402
 from pm5dyn_ros.paper import circle_trajectory, LOAD_CASES  # noqa: E402
+import reference_dynamics as rd  # noqa: E402
 
 CONFIG = os.path.join(HERE, '..', 'config', 'pm5dyn.yaml')
 

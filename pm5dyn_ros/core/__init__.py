@@ -11,11 +11,14 @@
 # WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
 # See the License for the specific language governing permissions and
 # limitations under the License.
-"""The dynamics core: model, kinematics, inverse dynamics (numpy, optional C kernel; no ROS).
+"""
+The dynamics core: model, kinematics, inverse and forward dynamics (no ROS).
 
 Build a ``Model`` once (``default_model``, ``model_from_yaml``, ``model_from_parameters``),
 then call the algorithms on it: ``inverse_dynamics`` for one sample,
-``inverse_dynamics_batch`` for N.
+``inverse_dynamics_batch`` for N; ``forward_kinematics`` (leg lengths to pose),
+``forward_dynamics`` (forces to accelerations) and the mass matrices. The numbers come
+from the compiled kernel when it is built (``kernel.backend()``), else numpy.
 """
 
 from pm5dyn_ros.core.build import (
@@ -28,13 +31,22 @@ from pm5dyn_ros.core.errors import (
     ConstraintError, InvalidInputError, ModelError, ParameterError, Pm5dynError, SampleError,
     SingularityError, StrokeLimitError,
 )
+from pm5dyn_ros.core.forward import (
+    actuator_mass_matrix, dynamics_terms, DynamicsTerms, FKStatus, forward_dynamics,
+    forward_dynamics_batch, forward_kinematics, forward_kinematics_batch,
+    ForwardDynamicsResult, ForwardKinematicsResult, kinetic_energy, mass_matrix,
+    potential_energy, solve_terms, task_mass_matrix,
+)
 from pm5dyn_ros.core.model import Body, Model
 from pm5dyn_ros.core.parameters import MODEL_PARAMETERS, ParameterSpec
 
 __all__ = [
-    'Body', 'ConstraintError', 'default_model', 'DynamicsResult', 'InvalidInputError',
-    'inverse_dynamics', 'inverse_dynamics_batch', 'Model', 'MODEL_PARAMETERS', 'ModelError',
+    'actuator_mass_matrix', 'Body', 'ConstraintError', 'default_model', 'dynamics_terms',
+    'DynamicsResult', 'DynamicsTerms', 'FKStatus', 'forward_dynamics', 'forward_dynamics_batch',
+    'forward_kinematics', 'forward_kinematics_batch', 'ForwardDynamicsResult',
+    'ForwardKinematicsResult', 'InvalidInputError', 'inverse_dynamics', 'inverse_dynamics_batch',
+    'kinetic_energy', 'mass_matrix', 'Model', 'MODEL_PARAMETERS', 'ModelError',
     'model_from_parameters', 'model_from_yaml', 'model_parameters', 'ParameterError',
-    'ParameterSpec', 'Pm5dynError', 'SampleError', 'SingularityError', 'Status',
-    'StrokeLimitError', 'WrenchFrame',
+    'ParameterSpec', 'Pm5dynError', 'potential_energy', 'SampleError', 'SingularityError',
+    'solve_terms', 'Status', 'StrokeLimitError', 'task_mass_matrix', 'WrenchFrame',
 ]

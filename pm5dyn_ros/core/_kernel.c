@@ -572,6 +572,48 @@ done:
   return result;
 }
 
+/* The load part of an input row: force (3), moment (3), platform-frame flag. */
+#define LOAD_COUNT (IN_COUNT - 15)
+
+/* Project and solve N commanded motions: kinematics.task_rows_from_platform followed by
+ * dynamics.solve_rows on the task rows with the loads, in one call (the node's hot path:
+ * pipeline.compute). */
+static PyObject *kernel_solve_motions(PyObject *self, PyObject *args) {
+  Py_buffer params, motions, loads, task, out;
+  (void)self;
+  if (!PyArg_ParseTuple(args, "y*y*y*w*w*", &params, &motions, &loads, &task, &out))
+    return NULL;
+  PyObject *result = NULL;
+  if (get_params(&params) < 0) goto done;
+  Py_ssize_t n = row_count(&motions, MOTION_COUNT, &task, TASK_COUNT, "motions", "motions");
+  if (n < 0) goto done;
+  if (row_count(&loads, LOAD_COUNT, &out, O_COUNT, "loads", "samples") != n) {
+    if (!PyErr_Occurred())
+      PyErr_Format(PyExc_ValueError, "loads: need %zd rows of %d doubles", n, LOAD_COUNT);
+    goto done;
+  }
+  const double *P = (const double *)params.buf, *m = (const double *)motions.buf;
+  const double *w = (const double *)loads.buf;
+  double *t = (double *)task.buf, *o = (double *)out.buf;
+  double in[IN_COUNT];
+  for (Py_ssize_t i = 0; i < n; ++i) {
+    double *ti = t + i * TASK_COUNT;
+    project_sample(m + i * MOTION_COUNT, ti);
+    for (int k = 0; k < 15; ++k) in[k] = ti[k];
+    for (int k = 0; k < LOAD_COUNT; ++k) in[15 + k] = w[i * LOAD_COUNT + k];
+    solve_checked(P, in, o + i * O_COUNT);
+  }
+  Py_INCREF(Py_None);
+  result = Py_None;
+done:
+  PyBuffer_Release(&params);
+  PyBuffer_Release(&motions);
+  PyBuffer_Release(&loads);
+  PyBuffer_Release(&task);
+  PyBuffer_Release(&out);
+  return result;
+}
+
 static PyMethodDef kernel_methods[] = {
   {"solve", kernel_solve, METH_VARARGS,
    "solve(parameters, inputs, out)\n--\n\n"
@@ -582,6 +624,11 @@ static PyMethodDef kernel_methods[] = {
    "Project N commanded platform motions (N * MOTION_COUNT doubles: p, quaternion,\n"
    "pdot, omega, pddot, omegadot) onto task coordinates (N * TASK_COUNT doubles: x, xd,\n"
    "xdd, gamma_cmd, gamma_d_cmd), as kinematics.task_from_platform."},
+  {"solve_motions", kernel_solve_motions, METH_VARARGS,
+   "solve_motions(parameters, motions, loads, task, out)\n--\n\n"
+   "project() then solve() of N motions: loads holds N * (INPUT_COUNT - 15) doubles\n"
+   "(force, moment, platform-frame flag), task N * TASK_COUNT and out N * OUTPUT_COUNT\n"
+   "writable doubles."},
   {NULL, NULL, 0, NULL}
 };
 

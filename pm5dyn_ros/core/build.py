@@ -11,7 +11,8 @@
 # WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
 # See the License for the specific language governing permissions and
 # limitations under the License.
-"""Building and validating a ``Model`` from parameters (docs/model.md 2-4).
+"""
+Building and validating a ``Model`` from parameters (docs/model.md 2-4).
 
 ``model_from_parameters`` takes any subset of the dotted parameter names of
 ``MODEL_PARAMETERS`` (the rest keep their defaults: the paper's machine), checks every
@@ -28,8 +29,6 @@ from pathlib import Path
 from typing import Any, Dict, Mapping, Tuple, Union
 
 import numpy as np
-import yaml
-
 from pm5dyn_ros.core.dynamics import inverse_dynamics, Status
 from pm5dyn_ros.core.errors import ModelError
 from pm5dyn_ros.core.model import Body, Inertia, Model, Vec3f
@@ -37,6 +36,7 @@ from pm5dyn_ros.core.parameters import (
     coerce, flatten_parameters, MODEL_PARAMETERS, NUM_LEGS, ParameterValue,
     ros_parameters_section,
 )
+import yaml
 
 _UNIT_TOL = 1e-6
 #: Parameter prefix of each body of the model (``Model`` field name -> prefix).
@@ -71,7 +71,8 @@ def default_model() -> Model:
 
 
 def model_from_parameters(overrides: Mapping[str, Any]) -> Model:
-    """Build a validated model from dotted parameter names; missing ones keep the default.
+    """
+    Build a validated model from dotted parameter names; missing ones keep the default.
 
     Raises ``ModelError`` naming the parameter and value for an unknown name, a wrong
     type or length, a non-finite number or a physically invalid value.
@@ -88,7 +89,8 @@ def model_from_parameters(overrides: Mapping[str, Any]) -> Model:
 
 
 def model_from_yaml(path: Union[str, Path], node_name: str = 'dynamics_node') -> Model:
-    """Build a validated model from a ROS 2 parameters file (``model.*`` parameters).
+    """
+    Build a validated model from a ROS 2 parameters file (``model.*`` parameters).
 
     The node entry may be ``dynamics_node``, a namespaced ``/ns/dynamics_node``, or the
     wildcard ``/**``; other parameters in it are ignored.
@@ -148,7 +150,8 @@ def _body(v: Dict[str, ParameterValue], prefix: str, axisymmetric: bool) -> Body
 
 
 def check_inertia(name: str, value: Tuple[float, ...], axisymmetric: bool = False) -> Inertia:
-    """Return a valid inertia tensor: positive definite, triangle inequality, symmetry.
+    """
+    Return a valid inertia tensor: positive definite, triangle inequality, symmetry.
 
     ``axisymmetric`` bodies (the UPS leg bodies, which do not spin about their axis:
     docs/model.md section 4) also need Ixx == Iyy and no products of inertia.

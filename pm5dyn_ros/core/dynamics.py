@@ -11,7 +11,8 @@
 # WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
 # See the License for the specific language governing permissions and
 # limitations under the License.
-"""Inverse dynamics by the principle of virtual work (paper sec. 3-4, eqs. 31-50).
+"""
+Inverse dynamics by the principle of virtual work (paper sec. 3-4, eqs. 31-50).
 
 Every body's applied-plus-inertial wrench (gravity m g, d'Alembert force -m a_c, moment
 -(I alpha + omega x I omega), eqs. 31-45) is mapped through the transpose of its velocity
@@ -35,15 +36,12 @@ import math
 from typing import List, Optional, Sequence, Tuple, Union
 
 import numpy as np
-
 from pm5dyn_ros.core import kernel, kinematics as kin
 from pm5dyn_ros.core.errors import (
     ConstraintError, InvalidInputError, SingularityError, StrokeLimitError,
 )
 from pm5dyn_ros.core.model import Body, Model
-from pm5dyn_ros.core.vec3 import (
-    add, add3, cross, dot, norm, Scalar, scale, sub, Vec3,
-)
+from pm5dyn_ros.core.vec3 import add, add3, cross, dot, norm, Scalar, scale, sub, Vec3
 
 
 class WrenchFrame(enum.Enum):
@@ -68,14 +66,16 @@ ArrayOrFloat = Union[np.ndarray, float]
 #: Samples per pass of the batch path: (N,) temporaries of 64 KiB stay in cache, and
 #: memory stays bounded for any N.
 BATCH_CHUNK = 8192
-_GARBAGE_FLAGS = int(Status.INVALID_INPUT | Status.CONSTRAINT_UNSOLVABLE
-                     | Status.NON_FINITE_OUTPUT)
+#: The flags under which no output of a sample means anything (not even its geometry:
+#: a pose outside the strokes or near a singularity keeps its legs, margins and cond).
+MEANINGLESS = int(Status.INVALID_INPUT | Status.CONSTRAINT_UNSOLVABLE | Status.NON_FINITE_OUTPUT)
 _GEOMETRY_FIELDS = ('l', 'ld', 'ldd', 'stroke_margin', 'cond')
 
 
 @dataclass(slots=True)
 class DynamicsResult:
-    """Inverse-dynamics outputs; leading shape () for one sample, (N,) for a batch.
+    """
+    Inverse-dynamics outputs; leading shape () for one sample, (N,) for a batch.
 
     f: actuator forces [f1..f5] (N), rigid-body part plus drive terms; f_rigid: the
     rigid-body part alone. tau_c: UPU constraint torque M_1 . n_c (N m); tau_c_vec:
@@ -139,35 +139,46 @@ def inverse_dynamics(model: Model, x: Sequence[float], xd: Sequence[float],
                      xdd: Sequence[float], force: Sequence[float] = (0.0, 0.0, 0.0),
                      moment: Sequence[float] = (0.0, 0.0, 0.0),
                      frame: WrenchFrame = WrenchFrame.PLATFORM) -> DynamicsResult:
-    """Return the actuator forces and UPU constraint torque for one sample.
+    """
+    Return the actuator forces and UPU constraint torque for one sample.
 
     x = (X, Y, Z, alpha, beta) (m, rad), xd and xdd its time derivatives; the external
     wrench (force, moment) acts on the platform, expressed in ``frame`` with the moment
     about that frame's origin. Never raises for bad numbers: check ``result.status``.
     """
     values = [*map(float, x), *map(float, xd), *map(float, xdd), *map(float, force),
-              *map(float, moment)]
-    if len(values) != 21:
+              *map(float, moment), 1.0 if frame is WrenchFrame.PLATFORM else 0.0]
+    if len(values) != kernel.INPUT_WIDTH:
         raise ValueError('x, xd, xdd need 5 numbers each; force and moment 3 each')
-    # A finite sum proves every value finite (the cheap test); else check one by one.
-    if not math.isfinite(sum(values)) and not all(map(math.isfinite, values)):
-        return _invalid_result(Status.INVALID_INPUT)
+    return package_row(solve_row(model, values))
+
+
+def solve_row(model: Model, inputs: Sequence[float]) -> np.ndarray:
+    """
+    Return one sample's result row (``kernel.OUTPUT_LAYOUT``) of its input row.
+
+    ``inputs``: the ``kernel.INPUT_WIDTH`` values x, xd, xdd, force, moment and the
+    platform-frame flag. Runs the compiled kernel when built, else ``_solve`` on floats.
+    """
     row = np.empty(kernel.OUTPUT_WIDTH)
     if kernel.COMPILED is not None:
-        values.append(1.0 if frame is WrenchFrame.PLATFORM else 0.0)
-        kernel.COMPILED.solve(model.kernel_parameters, array.array('d', values), row)
-        return _package_single(model, row)
+        kernel.COMPILED.solve(model.kernel_parameters, array.array('d', inputs), row)
+        return row
+    values = [float(v) for v in inputs]
+    # A finite sum proves every value finite (the cheap test); else check one by one.
+    if not math.isfinite(sum(values)) and not all(map(math.isfinite, values)):
+        row[:] = math.nan
+        row[kernel.COLUMN['status']] = int(Status.INVALID_INPUT)
+        return row
+    frame = WrenchFrame.PLATFORM if values[21] != 0.0 else WrenchFrame.BASE
     try:
         out = _solve(model, values[0:5], values[5:10], values[10:15],
                      values[15:18], values[18:21], frame)
     except (ZeroDivisionError, ValueError, OverflowError):
-        # A degenerate pose (e.g. gimbal lock): IEEE arithmetic in the batch path flags
+        # A degenerate pose (e.g. gimbal lock): IEEE arithmetic in the array path flags
         # it exactly as a batch would.
-        rows = np.array(values)[None, :]
-        batch = inverse_dynamics_batch(model, rows[:, 0:5], rows[:, 5:10], rows[:, 10:15],
-                                       rows[:, 15:18], rows[:, 18:21], frame)
-        return DynamicsResult(**{k: v[0] for k, v in _fields_of(batch).items()
-                                 if k != 'status'}, status=Status(int(batch.status[0])))
+        with np.errstate(all='ignore'):
+            return _solve_rows(model, np.array(values)[None, :])[0]
     items = _row_items(out)
     checked = items[:kernel.CHECKED_COLUMNS] + [out.gamma_dd]
     # A finite sum proves every output finite (the cheap test); else check one by one.
@@ -176,7 +187,27 @@ def inverse_dynamics(model: Model, x: Sequence[float], xd: Sequence[float],
     worst = math.nan if any(m != m for m in margins) else min(margins)
     items += [finite, _status(model, out.solvable, worst, out.cond, finite)]
     row[:] = items
-    return _package_single(model, row)
+    return row
+
+
+def solve_rows(model: Model, inputs: np.ndarray) -> np.ndarray:
+    """
+    Return the (N, OUTPUT_WIDTH) result rows of N (N, INPUT_WIDTH) input rows.
+
+    The compiled kernel in one call when built; else ``solve_row`` for one sample and the
+    vectorised ``_solve`` in chunks of ``BATCH_CHUNK`` samples for more.
+    """
+    if kernel.COMPILED is not None:
+        return kernel.solve(model.kernel_parameters, inputs)
+    n = inputs.shape[0]
+    if n == 1:
+        return solve_row(model, inputs[0].tolist())[None, :]
+    rows = np.empty((n, kernel.OUTPUT_WIDTH))
+    with np.errstate(all='ignore'):
+        for start in range(0, n, BATCH_CHUNK):
+            part = slice(start, start + BATCH_CHUNK)
+            rows[part] = _solve_rows(model, inputs[part])
+    return rows
 
 
 def inverse_dynamics_batch(model: Model, x: np.ndarray, xd: np.ndarray, xdd: np.ndarray,
@@ -184,7 +215,8 @@ def inverse_dynamics_batch(model: Model, x: np.ndarray, xd: np.ndarray, xdd: np.
                            moment: Optional[np.ndarray] = None,
                            frame: Union[WrenchFrame, np.ndarray] = WrenchFrame.PLATFORM,
                            ) -> DynamicsResult:
-    """Return the results for N samples at once: x, xd, xdd (N, 5); force, moment (N, 3).
+    """
+    Return the results for N samples at once: x, xd, xdd (N, 5); force, moment (N, 3).
 
     The same computation as ``inverse_dynamics``, vectorised over samples; invalid
     samples are flagged in ``status`` and their outputs are NaN. ``frame`` is one
@@ -208,12 +240,32 @@ def inverse_dynamics_batch(model: Model, x: np.ndarray, xd: np.ndarray, xdd: np.
     inputs[:, 18:21] = 0.0 if moment is None else _as_batch(moment, 3, 'moment', n)
     inputs[:, 21] = (frame is WrenchFrame.PLATFORM if isinstance(frame, WrenchFrame)
                      else frame)
-    rows = np.empty((n, kernel.OUTPUT_WIDTH))
-    with np.errstate(all='ignore'):
-        for start in range(0, n, BATCH_CHUNK):
-            part = slice(start, start + BATCH_CHUNK)
-            rows[part] = _solve_rows(model, inputs[part])
-    return _package_rows(model, rows)
+    return package_rows(solve_rows(model, inputs))
+
+
+#: Width of the load part of an input row: force (3), moment (3), platform-frame flag.
+LOAD_WIDTH = kernel.INPUT_WIDTH - 15
+
+
+def solve_motions(model: Model, motions: np.ndarray,
+                  loads: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+    """
+    Project N commanded motions and solve them: return (task rows, result rows).
+
+    ``motions`` (N, 19) as ``kinematics.task_rows_from_platform`` takes them, ``loads``
+    (N, 7): force, moment and the platform-frame flag of each sample's wrench. The task
+    rows (N, 17) are that projection, the result rows (N, 44) ``solve_rows`` of the task
+    states with the loads; one kernel call when the kernel is built.
+    """
+    motions = np.ascontiguousarray(motions, dtype=np.float64)
+    loads = np.ascontiguousarray(loads, dtype=np.float64)
+    n = motions.shape[0]
+    if kernel.COMPILED is not None:
+        task, rows = np.empty((n, kernel.TASK_WIDTH)), np.empty((n, kernel.OUTPUT_WIDTH))
+        kernel.COMPILED.solve_motions(model.kernel_parameters, motions, loads, task, rows)
+        return task, rows
+    task = kin.task_rows_from_platform(motions)
+    return task, solve_rows(model, np.concatenate((task[:, 0:15], loads), axis=1))
 
 
 def _as_batch(a: np.ndarray, width: int, name: str, n: Optional[int] = None) -> np.ndarray:
@@ -228,7 +280,8 @@ def _as_batch(a: np.ndarray, width: int, name: str, n: Optional[int] = None) -> 
 
 def _external_wrench(motion: kin.PlatformMotion, force: Vec3, moment: Vec3,
                      frame: Union[WrenchFrame, np.ndarray]) -> Tuple[Vec3, Vec3]:
-    """Return the external wrench in {A} with its moment about O_B (paper eqs. 34-35).
+    """
+    Return the external wrench in {A} with its moment about O_B (paper eqs. 34-35).
 
     ``frame`` is a WrenchFrame, or (batch) a boolean array: True where the sample's wrench
     is in {B}.
@@ -247,7 +300,8 @@ def _external_wrench(motion: kin.PlatformMotion, force: Vec3, moment: Vec3,
 
 def _inertial_moment(frame: kin.Mat3, inertia: Tuple[float, ...], omega: Vec3,
                      omega_d: Vec3) -> Vec3:
-    """Return -(I omegadot + omega x I omega) (paper eqs. 32, 37; spec 8 for eq. 41).
+    """
+    Return -(I omegadot + omega x I omega) (paper eqs. 32, 37; spec 8 for eq. 41).
 
     Evaluated in the body frame, where I is constant: with C = [x_b y_b z_b] (``frame``
     holds its columns), M = -C (I C^T omegadot + C^T omega x I C^T omega).
@@ -276,7 +330,8 @@ def _body_force(body: Body, gravity: Vec3, acc: Vec3) -> Vec3:
 
 
 def _ups_leg_force(model: Model, leg: kin.Leg) -> Vec3:
-    """Return the force at P_k equivalent to UPS leg k's two bodies (paper eqs. 40-48).
+    """
+    Return the force at P_k equivalent to UPS leg k's two bodies (paper eqs. 40-48).
 
     The leg does not spin (spec 4): omega_k = n x ndot, alpha_k = n x nddot, both
     perpendicular to n, so for an axisymmetric body I omega = I_t omega and the
@@ -308,7 +363,8 @@ def _ups_leg_force(model: Model, leg: kin.Leg) -> Vec3:
 
 def _upu_leg_wrench(model: Model, motion: kin.PlatformMotion,
                     leg: kin.Leg) -> Tuple[Vec3, Vec3, Vec3]:
-    """Return (force at P_1, moment) on the platform equivalent to UPU bodies 1-4, and u2.
+    """
+    Return (force at P_1, moment) on the platform equivalent to UPU bodies 1-4, and u2.
 
     Joint chain U1(theta1 about u1, theta2 about u2) - P(l along s) - U2(theta3 about u2,
     theta4 about w) (spec 3). From Pdot_1 = ldot s + l omega2 x s with
@@ -545,14 +601,13 @@ def _inv_each(mats: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
 
 
 def _solve_rows(model: Model, inputs: np.ndarray) -> np.ndarray:
-    """Return the (N, OUTPUT_WIDTH) result rows of N (N, INPUT_WIDTH) inputs.
+    """
+    Return the result rows of N input rows with the vectorised Python ``_solve``.
 
     A sample with a non-finite input gets the INVALID_INPUT status (its outputs are then
-    masked): the kernel checks each row, the Python code computes such rows on a
-    harmless stand-in (the home pose at rest) and flags them.
+    masked), as in the kernel, which checks each row: here such rows are computed on a
+    harmless stand-in (the home pose at rest) and flagged.
     """
-    if kernel.COMPILED is not None:
-        return kernel.solve(model.kernel_parameters, inputs)
     bad_input = ~np.isfinite(inputs).all(axis=1)
     if bad_input.any():
         inputs = inputs.copy()
@@ -583,7 +638,8 @@ def _row_items(out: _Outputs) -> List[Scalar]:
 
 def _status(model: Model, solvable: Scalar, worst_margin: Scalar, cond: Scalar,
             finite: Scalar) -> Scalar:
-    """Return the Status flags of every sample as ints (float path) or an int array.
+    """
+    Return the Status flags of every sample as ints (float path) or an int array.
 
     Where the UPU chain is not solvable every other output is meaningless, so that flag
     stands alone.
@@ -600,7 +656,7 @@ def _status(model: Model, solvable: Scalar, worst_margin: Scalar, cond: Scalar,
             | (0 if finite else int(Status.NON_FINITE_OUTPUT)))
 
 
-def _package_single(model: Model, row: np.ndarray) -> DynamicsResult:
+def package_row(row: np.ndarray) -> DynamicsResult:
     """Turn one result row into a DynamicsResult (array fields are views of ``row``)."""
     v = row.tolist()
     status = Status.OK if v[43] == 0.0 else Status(int(v[43]))
@@ -611,7 +667,7 @@ def _package_single(model: Model, row: np.ndarray) -> DynamicsResult:
     return res if status == Status.OK else _mask_invalid(res, np.asarray(int(status)))
 
 
-def _package_rows(model: Model, rows: np.ndarray) -> DynamicsResult:
+def package_rows(rows: np.ndarray) -> DynamicsResult:
     """Turn (N, OUTPUT_WIDTH) rows into a DynamicsResult with per-sample Status flags."""
     status = rows[:, kernel.COLUMN['status']].astype(np.int64)
     fields = {name: rows[:, start] if width == 1 else rows[:, start:start + width]
@@ -627,7 +683,7 @@ def _mask_invalid(res: DynamicsResult, status: np.ndarray) -> DynamicsResult:
     status_out = Status(int(status)) if status.ndim == 0 else status
     # Leg lengths, margins and the condition number stay meaningful for a pose outside
     # the strokes or near a singularity; everything is garbage for the other flags.
-    garbage = (status & _GARBAGE_FLAGS) != 0
+    garbage = (status & MEANINGLESS) != 0
 
     def nan_where(a: ArrayOrFloat, mask: np.ndarray) -> ArrayOrFloat:
         arr = np.asarray(a, dtype=np.float64)
@@ -641,12 +697,3 @@ def _mask_invalid(res: DynamicsResult, status: np.ndarray) -> DynamicsResult:
 
 def _fields_of(res: DynamicsResult) -> dict:
     return {f.name: getattr(res, f.name) for f in dataclasses.fields(res)}
-
-
-def _invalid_result(status: Status) -> DynamicsResult:
-    nan5 = np.full(5, np.nan)
-    nan3 = np.full(3, np.nan)
-    return DynamicsResult(f=nan5, f_rigid=nan5, tau_c=math.nan, tau_c_vec=nan3,
-                          upu_moment=nan3, gamma=math.nan, gamma_d=math.nan,
-                          gamma_dd=math.nan, l=nan5, ld=nan5, ldd=nan5, cond=math.nan,
-                          stroke_margin=nan5, status=status)

@@ -21,7 +21,8 @@ class Pm5dynError(Exception):
 
 
 class ParameterError(Pm5dynError, ValueError):
-    """A parameter value is malformed or breaks its rule.
+    """
+    A parameter value is malformed or breaks its rule.
 
     ``parameter`` is the dotted parameter name (as in the ROS parameters file),
     ``value`` the offending value and ``reason`` the rule it breaks.

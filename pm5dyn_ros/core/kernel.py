@@ -11,7 +11,8 @@
 # WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
 # See the License for the specific language governing permissions and
 # limitations under the License.
-"""The compiled kernel's data layout, and which implementation ``dynamics`` runs.
+"""
+The compiled kernel's data layout, and which implementation ``dynamics`` runs.
 
 ``_kernel.c`` is a transcription of ``kinematics`` and ``dynamics._solve`` into C, built
 as an optional extension by ``setup.py``. Both implementations write one sample's results
@@ -102,7 +103,8 @@ def backend() -> str:
 
 
 def pack_model(model: Any) -> bytes:
-    """Return a ``Model``'s values as PARAMETER_COUNT native doubles (PARAMETER_LAYOUT).
+    """
+    Return a ``Model``'s values as PARAMETER_COUNT native doubles (PARAMETER_LAYOUT).
 
     ``Model`` calls this once, on construction (``Model.kernel_parameters``).
     """

@@ -11,7 +11,8 @@
 # WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
 # See the License for the specific language governing permissions and
 # limitations under the License.
-"""Inverse kinematics of the 4-UPS-UPU machine to second order (spec 1-3; paper sec. 2).
+"""
+Inverse kinematics of the 4-UPS-UPU machine to second order (spec 1-3; paper sec. 2).
 
 Every function is generic over the scalar type (see ``vec3``): Python floats for one
 sample, numpy arrays of shape (N,) for a batch. Task coordinates are
@@ -20,16 +21,14 @@ x = (X, Y, Z, alpha, beta); gamma is fixed by the UPU constraint.
 
 from __future__ import annotations
 
+import array
 from dataclasses import dataclass
 import math
-from typing import TYPE_CHECKING, List, Sequence, Tuple
+from typing import List, Sequence, Tuple, TYPE_CHECKING
 
 import numpy as np
-
 from pm5dyn_ros.core import kernel
-from pm5dyn_ros.core.vec3 import (
-    add, cross, dot, Mat3, Scalar, sub, Vec3,
-)
+from pm5dyn_ros.core.vec3 import add, cross, dot, Mat3, Scalar, sub, Vec3
 
 if TYPE_CHECKING:  # pragma: no cover
     from pm5dyn_ros.core.model import Model
@@ -73,7 +72,8 @@ def euler_rotation(sa: Scalar, ca: Scalar, sb: Scalar, cb: Scalar,
 
 
 def euler_axes(sa: Scalar, ca: Scalar, sb: Scalar, cb: Scalar) -> Tuple[Vec3, Vec3, Vec3]:
-    """Return the axes e1, e2, e3 with omega = alphadot e1 + betadot e2 + gammadot e3.
+    """
+    Return the axes e1, e2, e3 with omega = alphadot e1 + betadot e2 + gammadot e3.
 
     e1 = x_A, e2 = Rx(alpha) y, e3 = R z = z_B (intrinsic X-Y'-Z'').
     """
@@ -83,7 +83,8 @@ def euler_axes(sa: Scalar, ca: Scalar, sb: Scalar, cb: Scalar) -> Tuple[Vec3, Ve
 
 def solve_gamma(model: 'Model', p: Vec3, sa: Scalar, ca: Scalar, sb: Scalar,
                 cb: Scalar) -> Tuple[Scalar, Scalar]:
-    """Solve the UPU constraint (R u5) . (u1 x d_1) = 0 for gamma (spec 3).
+    """
+    Solve the UPU constraint (R u5) . (u1 x d_1) = 0 for gamma (spec 3).
 
     With R = R0 Rz(gamma), R0 = Rx(alpha) Ry(beta), and d_1 = p + R b_1 - A_1 the
     constraint is exactly A cos(gamma) + B sin(gamma) + C = 0, because
@@ -125,7 +126,8 @@ def solve_gamma(model: 'Model', p: Vec3, sa: Scalar, ca: Scalar, sb: Scalar,
 
 @dataclass(slots=True)
 class PlatformMotion:
-    """Pose, twist and acceleration of the platform for task state (x, xd, xdd).
+    """
+    Pose, twist and acceleration of the platform for task state (x, xd, xdd).
 
     ``gamma_rate_gain`` holds G_j with gammadot = sum_j G_j xd_j: the 5-vector that, with
     the Euler axes, gives the platform twist per unit task rate (the 6x5 map T).
@@ -149,7 +151,8 @@ class PlatformMotion:
 
 def platform_motion(model: 'Model', x: Sequence[Scalar], xd: Sequence[Scalar],
                     xdd: Sequence[Scalar]) -> PlatformMotion:
-    """Return the platform's pose, twist and acceleration with gamma from the constraint.
+    """
+    Return the platform's pose, twist and acceleration with gamma from the constraint.
 
     With c = w . (u1 x d_1) (w = R u5), the constraint's time derivative is linear in the
     platform twist: cdot = g_p . pdot + g_w . omega, g_p = w x u1,
@@ -222,7 +225,8 @@ def rotate(rot: Mat3, v: Sequence[float]) -> Vec3:
 
 
 def point_motion(motion: PlatformMotion, r: Vec3) -> Tuple[Vec3, Vec3]:
-    """Return velocity and acceleration of the platform point p + r (r in {A}).
+    """
+    Return velocity and acceleration of the platform point p + r (r in {A}).
 
     v = pdot + omega x r, a = pddot + omegadot x r + omega x (omega x r).
     """
@@ -234,7 +238,8 @@ def point_motion(motion: PlatformMotion, r: Vec3) -> Tuple[Vec3, Vec3]:
 
 @dataclass(slots=True)
 class Leg:
-    """Kinematics of one leg k: P_k = p + r, d = P_k - A_k = l n (spec 2).
+    """
+    Kinematics of one leg k: P_k = p + r, d = P_k - A_k = l n (spec 2).
 
     ldot = n . v_P (paper eq. 12-13); lddot = n . a_P + (|v_P|^2 - ldot^2) / l (eq. 14);
     ndot = (v_P - ldot n) / l; nddot = (a_P - lddot n - 2 ldot ndot) / l.
@@ -252,7 +257,8 @@ class Leg:
 
 
 def leg_kinematics(model: 'Model', motion: PlatformMotion) -> List[Leg]:
-    """Return the five legs' kinematics (leg 1 is the UPU leg).
+    """
+    Return the five legs' kinematics (leg 1 is the UPU leg).
 
     Written out component by component: this is the per-sample hot path, and explicit
     scalar arithmetic costs a fraction of tuple helpers (same formulas as ``Leg``:
@@ -292,7 +298,8 @@ def leg_kinematics(model: 'Model', motion: PlatformMotion) -> List[Leg]:
 
 
 def actuation_jacobian(motion: PlatformMotion, legs: List[Leg]) -> List[List[Scalar]]:
-    """Return J_x (5x5, rows = legs) with ldot = J_x xd (paper eq. 27, J'_A).
+    """
+    Return J_x (5x5, rows = legs) with ldot = J_x xd (paper eq. 27, J'_A).
 
     Row k of the twist Jacobian is (n_k, r_k x n_k) (eq. 13); the twist per unit task
     rate j is (E_j, e-axis_j) + G_j (0, e3), so J_x[k][j] = n_k . dp_j + m_k . domega_j.
@@ -328,7 +335,8 @@ def _asin(x: Scalar) -> Scalar:
 
 @dataclass(slots=True)
 class TaskState:
-    """Task coordinates and their derivatives projected from a platform motion.
+    """
+    Task coordinates and their derivatives projected from a platform motion.
 
     ``gamma_cmd`` and ``gamma_d_cmd`` are the commanded yaw and yaw rate, to be compared
     with the constrained values the dynamics uses.
@@ -343,7 +351,8 @@ class TaskState:
 
 def task_from_platform(p: Vec3, quat: Tuple[Scalar, Scalar, Scalar, Scalar], vel: Vec3,
                        omega: Vec3, acc: Vec3, omega_d: Vec3) -> TaskState:
-    """Project a commanded platform motion onto the 5 task coordinates (spec 1).
+    """
+    Project a commanded platform motion onto the 5 task coordinates (spec 1).
 
     ``quat`` is a unit quaternion (x, y, z, w) of {B} in {A}; vel, omega, acc, omega_d are
     pdot, omega, pddot, omegadot in {A}. With R = Rx(alpha) Ry(beta) Rz(gamma):
@@ -382,8 +391,24 @@ def task_from_platform(p: Vec3, quat: Tuple[Scalar, Scalar, Scalar, Scalar], vel
                      (acc[0], acc[1], acc[2], add_, bdd), gamma, gd)
 
 
+def task_row_from_platform(motion: Sequence[float]) -> List[float]:
+    """
+    Project one commanded platform motion (19 values) onto its task row (17 values).
+
+    The one-sample form of ``task_rows_from_platform`` (same columns), on Python floats:
+    the compiled kernel when it is in use, else ``task_from_platform``. An exact Euler
+    singularity (cos beta = 0) gives inf or NaN rates, as in the array form.
+    """
+    if kernel.COMPILED is not None:
+        out = array.array('d', bytes(8 * kernel.TASK_WIDTH))
+        kernel.COMPILED.project(array.array('d', motion), out)
+        return out.tolist()
+    return task_rows_from_platform(np.array([motion], dtype=np.float64))[0].tolist()
+
+
 def task_rows_from_platform(motions: np.ndarray) -> np.ndarray:
-    """Project N commanded platform motions at once (``task_from_platform`` on a batch).
+    """
+    Project N commanded platform motions at once (``task_from_platform`` on a batch).
 
     ``motions`` is (N, 19): p, unit quaternion (x, y, z, w), pdot, omega, pddot, omegadot,
     all in {A}. Returns (N, 17): x (5), xd (5), xdd (5), gamma_cmd, gamma_d_cmd. Runs the
@@ -395,8 +420,74 @@ def task_rows_from_platform(motions: np.ndarray) -> np.ndarray:
                          f'got {motions.shape}')
     if kernel.COMPILED is not None:
         return kernel.project(motions)
+    if motions.shape[0] == 1:  # one sample: float arithmetic (an exact singular pose
+        try:                   # divides by zero there: the array path flags it)
+            v = motions[0].tolist()
+            task = task_from_platform(v[0:3], v[3:7], v[7:10], v[10:13], v[13:16], v[16:19])
+            return np.array([[*task.x, *task.xd, *task.xdd, task.gamma_cmd,
+                              task.gamma_d_cmd]])
+        except (ZeroDivisionError, ValueError, OverflowError):
+            pass
     c = list(np.ascontiguousarray(motions.T))
     with np.errstate(all='ignore'):
         task = task_from_platform(c[0:3], c[3:7], c[7:10], c[10:13], c[13:16], c[16:19])
     return np.stack([*task.x, *task.xd, *task.xdd, task.gamma_cmd, task.gamma_d_cmd],
                     axis=-1)
+
+
+def quaternions_from_rotations(rot: np.ndarray) -> np.ndarray:
+    """
+    Return the unit quaternions (x, y, z, w), w >= 0, of rotation matrices (N, 3, 3).
+
+    Shepperd's method: from the trace when it is positive, else from the largest
+    diagonal element, so the square root never takes a small argument.
+    """
+    m = np.asarray(rot, dtype=np.float64).reshape(-1, 3, 3)
+    n = m.shape[0]
+    q = np.empty((n, 4))
+    trace = m[:, 0, 0] + m[:, 1, 1] + m[:, 2, 2]
+    diag = np.stack([m[:, 0, 0], m[:, 1, 1], m[:, 2, 2]], axis=-1)
+    big = np.argmax(diag, axis=1)
+    with np.errstate(invalid='ignore', divide='ignore'):
+        for branch in range(-1, 3):
+            rows = (trace > 0.0) if branch < 0 else (trace <= 0.0) & (big == branch)
+            if not rows.any():
+                continue
+            r = m[rows]
+            if branch < 0:
+                s = 2.0 * np.sqrt(1.0 + trace[rows])
+                q[rows] = np.stack([(r[:, 2, 1] - r[:, 1, 2]) / s, (r[:, 0, 2] - r[:, 2, 0]) / s,
+                                    (r[:, 1, 0] - r[:, 0, 1]) / s, s / 4], axis=-1)
+                continue
+            i, j, k = branch, (branch + 1) % 3, (branch + 2) % 3
+            s = 2.0 * np.sqrt(1.0 + r[:, i, i] - r[:, j, j] - r[:, k, k])
+            v = np.empty((r.shape[0], 4))
+            v[:, i] = s / 4
+            v[:, j] = (r[:, j, i] + r[:, i, j]) / s
+            v[:, k] = (r[:, k, i] + r[:, i, k]) / s
+            v[:, 3] = (r[:, k, j] - r[:, j, k]) / s
+            q[rows] = v
+    q[q[:, 3] < 0.0] *= -1.0
+    return q
+
+
+def platform_rows_from_task(model: 'Model', x: np.ndarray, xd: np.ndarray,
+                            xdd: np.ndarray) -> np.ndarray:
+    """
+    Return the commanded platform motions (N, 19) of task states x, xd, xdd (N, 5).
+
+    The inverse of ``task_rows_from_platform``: gamma and its rates come from the UPU
+    constraint (``platform_motion``), so projecting the rows back gives (x, xd, xdd)
+    with no yaw disagreement. Columns: p, quaternion (x, y, z, w), pdot, omega, pddot,
+    omegadot, all in {A}.
+    """
+    x, xd, xdd = (np.asarray(a, dtype=np.float64).reshape(-1, 5) for a in (x, xd, xdd))
+    m = platform_motion(model, list(x.T), list(xd.T), list(xdd.T))
+    rot = np.array(m.rot, dtype=np.float64).transpose(2, 0, 1)
+    return np.column_stack([*m.p, quaternions_from_rotations(rot), *m.vel, *m.omega, *m.acc,
+                            *m.omega_d])
+
+
+def quaternion_from_matrix(rot: Sequence[Sequence[float]]) -> Tuple[float, float, float, float]:
+    """Return the unit quaternion (x, y, z, w), w >= 0, of one rotation matrix (rows)."""
+    return tuple(quaternions_from_rotations(np.asarray(rot))[0].tolist())  # type: ignore

@@ -11,7 +11,8 @@
 # WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
 # See the License for the specific language governing permissions and
 # limitations under the License.
-"""The model of a 4-UPS-UPU machine: immutable data, no behaviour (docs/model.md 2-4).
+"""
+The model of a 4-UPS-UPU machine: immutable data, no behaviour (docs/model.md 2-4).
 
 A ``Model`` holds the machine's parameters in structured form (vectors as tuples, rigid
 bodies as ``Body``) plus the values derived from them once (summed inertias, reflected
@@ -48,7 +49,8 @@ def _sum_inertia(a: Inertia, b: Inertia) -> Inertia:
 
 @dataclass(frozen=True)
 class Model:
-    """An immutable 4-UPS-UPU model; leg 1 is the UPU leg, legs 2..5 the UPS legs.
+    """
+    An immutable 4-UPS-UPU model; leg 1 is the UPU leg, legs 2..5 the UPS legs.
 
     The derived fields (``init=False``) are computed from the others on construction:
     ``reflected_mass`` = rotor_inertia (2 pi / screw_lead)^2 (kg), ``has_drive_terms``

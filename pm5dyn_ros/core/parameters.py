@@ -11,7 +11,8 @@
 # WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
 # See the License for the specific language governing permissions and
 # limitations under the License.
-"""Parameter schemas: one ``ParameterSpec`` per parameter, and how raw values are checked.
+"""
+Parameter schemas: one ``ParameterSpec`` per parameter, and how raw values are checked.
 
 A spec gives a parameter's dotted name (the ROS 2 parameter name and the key path in
 ``config/pm5dyn.yaml``), default, unit, meaning, bounds and whether it is read-only while
@@ -39,7 +40,8 @@ NUM_LEGS = 5
 
 @dataclass(frozen=True)
 class ParameterSpec:
-    """One parameter: default, unit, meaning, bounds and read-only flag.
+    """
+    One parameter: default, unit, meaning, bounds and read-only flag.
 
     The type follows the default: float (double), int (integer), bool, str (string), a
     tuple of floats (double array of that length) or of strings (string array). Bounds
@@ -109,7 +111,8 @@ def spec_table(*specs: ParameterSpec) -> Dict[str, ParameterSpec]:
 
 def coerce(spec: ParameterSpec, raw: Any,
            error: Type[ParameterError] = ModelError) -> ParameterValue:
-    """Return ``raw`` converted to the spec's type, checked for shape, finiteness, bounds.
+    """
+    Return ``raw`` converted to the spec's type, checked for shape, finiteness, bounds.
 
     Raises ``error`` (a ``ParameterError``) naming the parameter, the value and the rule.
     """
@@ -175,11 +178,11 @@ def _numbers(spec: ParameterSpec, raw: Any, error: Type[ParameterError]) -> Tupl
 
 def _check_bounds(spec: ParameterSpec, items: Tuple[float, ...], raw: Any,
                   error: Type[ParameterError]) -> None:
+    both = spec.low is not None and spec.high is not None
     for v in items:
-        if spec.low is not None and (v <= spec.low if spec.low_open else v < spec.low):
-            raise error(spec.name, raw, f'must be {spec.range_text()}')
-        if spec.high is not None and (v >= spec.high if spec.high_open else v > spec.high):
-            raise error(spec.name, raw, f'must be {spec.range_text()}')
+        if (spec.low is not None and (v <= spec.low if spec.low_open else v < spec.low)) or (
+                spec.high is not None and (v >= spec.high if spec.high_open else v > spec.high)):
+            raise error(spec.name, raw, f"must be {'in ' if both else ''}{spec.range_text()}")
 
 
 def _ring(radius: float, degrees: Tuple[float, ...]) -> Tuple[float, ...]:
@@ -271,7 +274,8 @@ MODEL_PARAMETERS: Dict[str, ParameterSpec] = spec_table(
 
 
 def ros_parameters_section(doc: Any, node_name: str, source: str) -> Dict[str, Any]:
-    """Return the ``ros__parameters`` mapping for ``node_name`` in a parameters file.
+    """
+    Return the ``ros__parameters`` mapping for ``node_name`` in a parameters file.
 
     The node entry may be ``node_name``, ``/node_name``, a namespaced ``/ns/node_name``
     or the wildcard ``/**``.

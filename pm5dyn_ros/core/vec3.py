@@ -11,7 +11,8 @@
 # WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
 # See the License for the specific language governing permissions and
 # limitations under the License.
-"""Small 3-vector algebra on component tuples, generic over the scalar type.
+"""
+Small 3-vector algebra on component tuples, generic over the scalar type.
 
 A vector is a tuple ``(x, y, z)`` whose components are either Python floats (one
 sample: the node's hot path, where plain float arithmetic is ~20x cheaper than numpy

@@ -1,0 +1,105 @@
+# Copyright 2026 pm5dyn_ros contributors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+"""
+ROS 2 parameter descriptors and declaration from the parameter tables.
+
+Every parameter of the node and the model is defined once, in ``MODEL_PARAMETERS`` and
+``NODE_PARAMETERS``; this module turns a ``ParameterSpec`` into a ``ParameterDescriptor``
+(type, unit and rule in the description, range for scalars, read-only flag) and declares
+a whole table. A value that rclpy's descriptor check refuses (wrong type, out of range)
+is reported as our own ``ParameterError`` with the table's rule, so every bad value in a
+parameters file ends in the same one-line message, whichever layer refuses it.
+"""
+
+from __future__ import annotations
+
+import sys
+from typing import Any, Dict, Mapping, Type
+
+from pm5dyn_ros.core.errors import ParameterError
+from pm5dyn_ros.core.parameters import coerce, ParameterSpec
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+from rclpy.node import Node
+
+_TYPES = {
+    'double': ParameterType.PARAMETER_DOUBLE,
+    'double[]': ParameterType.PARAMETER_DOUBLE_ARRAY,
+    'integer': ParameterType.PARAMETER_INTEGER,
+    'bool': ParameterType.PARAMETER_BOOL,
+    'string': ParameterType.PARAMETER_STRING,
+    'string[]': ParameterType.PARAMETER_STRING_ARRAY,
+}
+_FLOAT_MAX = sys.float_info.max
+_INT_MAX = 2 ** 63 - 1
+
+
+def descriptor(spec: ParameterSpec, constraints: str = '') -> ParameterDescriptor:
+    """
+    Return the ROS 2 descriptor of one parameter.
+
+    rclpy checks ranges of scalars only and inclusively; the table's rule (open bounds,
+    array elements, whole-set rules) is checked by ``coerce`` and the model build.
+    """
+    kind = spec.kind
+    shape = f'{spec.length} numbers, ' if kind == 'double[]' else ''
+    unit = f' [{shape}{spec.unit}]' if spec.unit else ''
+    rules = '; '.join(r for r in (spec.range_text(), spec.rule) if r)
+    kwargs: Dict[str, Any] = {}
+    if kind == 'double' and (spec.low is not None or spec.high is not None):
+        kwargs['floating_point_range'] = [FloatingPointRange(
+            from_value=-_FLOAT_MAX if spec.low is None else float(spec.low),
+            to_value=_FLOAT_MAX if spec.high is None else float(spec.high), step=0.0)]
+    if kind == 'integer' and (spec.low is not None or spec.high is not None):
+        kwargs['integer_range'] = [IntegerRange(
+            from_value=-_INT_MAX if spec.low is None else int(spec.low),
+            to_value=_INT_MAX if spec.high is None else int(spec.high), step=1)]
+    return ParameterDescriptor(
+        name=spec.name, type=_TYPES[kind],
+        description=spec.description + unit + (f' ({rules})' if rules else ''),
+        additional_constraints=constraints, read_only=spec.read_only, **kwargs)
+
+
+def declare(node: Node, specs: Mapping[str, ParameterSpec], error: Type[ParameterError],
+            constraints: str = '') -> Dict[str, Any]:
+    """
+    Declare every parameter of a table on ``node``; return {name: value}.
+
+    The values are the overrides (a parameters file, ``-p``) or the defaults. A value
+    rclpy refuses raises ``error`` naming the parameter, the value and the table's rule.
+    """
+    values: Dict[str, Any] = {}
+    for name, spec in specs.items():
+        default = list(spec.default) if isinstance(spec.default, tuple) else spec.default
+        try:
+            values[name] = node.declare_parameter(name, default,
+                                                  descriptor(spec, constraints)).value
+        except (InvalidParameterTypeException, InvalidParameterValueException) as exc:
+            raise _refusal(node, spec, error, exc) from None
+    return values
+
+
+def _refusal(node: Node, spec: ParameterSpec, error: Type[ParameterError],
+             exc: Exception) -> ParameterError:
+    """Return our error for a value rclpy refused (the override it came from, if known)."""
+    override = getattr(node, '_parameter_overrides', {}).get(spec.name)
+    if override is None:
+        return error(spec.name, str(exc), f'refused by rclpy ({spec.kind})')
+    value = override.value
+    try:
+        coerce(spec, list(value) if isinstance(value, (list, tuple)) or hasattr(
+            value, 'tolist') else value, error)
+    except ParameterError as ours:
+        return ours
+    return error(spec.name, value, f'expected {spec.kind} {spec.range_text()}'.rstrip())

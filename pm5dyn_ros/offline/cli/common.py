@@ -1,0 +1,80 @@
+# Copyright 2026 pm5dyn_ros contributors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+"""
+What the offline console commands share: exit codes and the error-to-message rule.
+
+A user error never ends in a traceback: ``run`` prints ``<prog>: error: <message>`` on
+stderr and returns the exit code of the error's kind.
+"""
+
+from __future__ import annotations
+
+import enum
+import sys
+from typing import Callable, List, Optional, Sequence, TextIO
+
+from pm5dyn_ros.core import ModelError, Pm5dynError
+from pm5dyn_ros.offline.bagio import CorruptBagError, MessageTypeError, MissingTopicError
+from pm5dyn_ros.offline.bagio import NotABagError, OutputExistsError
+from pm5dyn_ros.offline.bagtopics import RemapError
+from pm5dyn_ros.offline.input_bag import TrajectoryError
+from pm5dyn_ros.offline.plots import PlotError
+
+
+class ExitCode(enum.IntEnum):
+    """Exit codes of pm5dyn-trajectory, pm5dyn-replay and pm5dyn-paper."""
+
+    OK = 0
+    USAGE = 2            # bad command line (argparse), bad option value or remap
+    INPUT = 3            # input is not a bag, lacks a topic, or has a wrong message type
+    CORRUPT = 4          # input bag damaged; what was computed before the damage is kept
+    OUTPUT = 5           # output exists (no --force) or cannot be written
+    PARAMETERS = 6       # the --params file is unreadable or describes an invalid model
+    INTERRUPTED = 130    # Ctrl-C
+
+
+def exit_code(exc: BaseException) -> ExitCode:
+    """Return the exit code for an error raised by the offline tools."""
+    if isinstance(exc, CorruptBagError):
+        return ExitCode.CORRUPT
+    if isinstance(exc, (NotABagError, MissingTopicError, MessageTypeError)):
+        return ExitCode.INPUT
+    if isinstance(exc, (OutputExistsError, PlotError, OSError)):
+        return ExitCode.OUTPUT
+    if isinstance(exc, ModelError):
+        return ExitCode.PARAMETERS
+    if isinstance(exc, (RemapError, TrajectoryError)):
+        return ExitCode.USAGE
+    return ExitCode.INPUT
+
+
+def run(prog: str, main: Callable[[List[str]], int], argv: Optional[Sequence[str]] = None,
+        stderr: Optional[TextIO] = None) -> int:
+    """Run ``main(argv)``; turn the package's errors into a message and an exit code."""
+    err = stderr or sys.stderr
+    args = list(sys.argv[1:] if argv is None else argv)
+    try:
+        return main(args)
+    except KeyboardInterrupt:
+        err.write(f'\n{prog}: interrupted\n')
+        return ExitCode.INTERRUPTED
+    except (Pm5dynError, OSError) as exc:
+        err.write(f'{prog}: error: {_message(exc)}\n')
+        return exit_code(exc)
+
+
+def _message(exc: BaseException) -> str:
+    if isinstance(exc, OSError) and exc.filename is not None:
+        return f'{exc.filename}: {exc.strerror or exc}'
+    return str(exc)

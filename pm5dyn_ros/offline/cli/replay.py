@@ -1,0 +1,115 @@
+# Copyright 2026 pm5dyn_ros contributors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+"""``pm5dyn-replay``: compute the feedforward of a recorded bag offline."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+import sys
+from typing import List, Optional, Sequence
+
+from pm5dyn_ros.core import default_model, model_from_yaml
+from pm5dyn_ros.offline.bagio import CorruptBagError, Storage
+from pm5dyn_ros.offline.bagtopics import BagTopics
+from pm5dyn_ros.offline.cli.common import ExitCode, run
+from pm5dyn_ros.offline.progress import Progress
+from pm5dyn_ros.offline.replay import replay, ReplayOptions, ReplayOutputs
+from pm5dyn_ros.pipeline import ConfigError, PipelineConfig
+
+PROG = 'pm5dyn-replay'
+#: Suffix of the default output bag name (next to the input).
+DEFAULT_SUFFIX = '_feedforward'
+
+
+def parser() -> argparse.ArgumentParser:
+    """Return the command-line parser."""
+    d = PipelineConfig()
+    p = argparse.ArgumentParser(
+        prog=PROG, description="Read the dynamics node's input topics from a rosbag2 bag, "
+        'pair them as the node does, compute the actuator forces and the UPU constraint '
+        "torque, and write the node's output topics to a new bag (plus CSV and plot).")
+    p.add_argument('in_bag', type=Path, metavar='IN_BAG',
+                   help='input bag folder (or a .mcap/.db3 file)')
+    p.add_argument('-o', '--output', type=Path, metavar='OUT_BAG',
+                   help=f'output bag (default: IN_BAG{DEFAULT_SUFFIX})')
+    p.add_argument('--no-bag', action='store_true', help='write no output bag')
+    p.add_argument('--csv', type=Path, metavar='FILE', help='also write a CSV of the samples')
+    p.add_argument('--plot', type=Path, metavar='FILE.png', help='also draw the forces and '
+                   'tau_c against time')
+    p.add_argument('--title', help='plot title (default: describes the external wrench)')
+    p.add_argument('--params', type=Path, metavar='pm5dyn.yaml',
+                   help='ROS 2 parameters file of the model (default: the embedded model)')
+    p.add_argument('--topics', action='append', default=[], metavar='NAME:=/TOPIC',
+                   help='bag topic of a node topic, e.g. desired_pose:=/robot/pose '
+                   '(repeatable, or comma separated)')
+    p.add_argument('--storage', choices=[s.value for s in Storage],
+                   help='storage of the output bag (default: that of IN_BAG)')
+    p.add_argument('--base-frame', default=d.base_frame, help='base frame id (%(default)s)')
+    p.add_argument('--platform-frame', default=d.platform_frame,
+                   help='platform frame id (%(default)s)')
+    p.add_argument('--sync-tolerance', type=float, default=d.sync_tolerance, metavar='S',
+                   help='pairing tolerance of the stamps in s (%(default)g: exact)')
+    p.add_argument('--wrench-timeout', type=float, default=d.wrench_timeout, metavar='S',
+                   help='age in s after which a wrench no longer applies (%(default)g)')
+    p.add_argument('--strict-yaw', action='store_true',
+                   help='reject samples whose yaw disagrees with the UPU constraint')
+    p.add_argument('--force', action='store_true', help='overwrite existing outputs')
+    return p
+
+
+def main(argv: List[str]) -> int:
+    """Parse ``argv``, replay the bag and print the summary."""
+    p = parser()
+    args = p.parse_args(argv)
+    try:
+        config = PipelineConfig().updated({
+            'base_frame': args.base_frame, 'platform_frame': args.platform_frame,
+            'sync_tolerance': args.sync_tolerance, 'wrench_timeout': args.wrench_timeout,
+            'strict_yaw': args.strict_yaw})
+    except ConfigError as exc:
+        p.error(str(exc))
+    model = model_from_yaml(args.params) if args.params else default_model()
+    options = ReplayOptions(model=model, topics=BagTopics().remapped(args.topics),
+                            config=config)
+    bag = None
+    if not args.no_bag:
+        bag = args.output or args.in_bag.with_name(args.in_bag.name + DEFAULT_SUFFIX)
+    outputs = ReplayOutputs(bag=bag, csv=args.csv, plot=args.plot,
+                            storage=Storage(args.storage) if args.storage else None,
+                            title=args.title, force=args.force)
+    progress = Progress(sys.stderr, PROG)
+    try:
+        summary = replay(args.in_bag, options, outputs, progress.update)
+    except CorruptBagError as exc:
+        progress.close()
+        partial = getattr(exc, 'summary', None)
+        if partial is not None:
+            print(partial.text())
+        raise
+    progress.close()
+    print(summary.text())
+    written = [str(p) for p in (bag, args.csv, args.plot) if p is not None]
+    if written:
+        print('wrote ' + ', '.join(written))
+    return ExitCode.OK
+
+
+def entry(argv: Optional[Sequence[str]] = None) -> int:
+    """Console-script entry point."""
+    return run(PROG, main, argv)
+
+
+if __name__ == '__main__':
+    sys.exit(entry())

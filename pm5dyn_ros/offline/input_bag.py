@@ -1,0 +1,156 @@
+# Copyright 2026 pm5dyn_ros contributors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+"""
+The paper's circular trajectory and load case as a bag of the node's input topics.
+
+Mode ``topics``: each sample time t gets a WrenchStamped (the load case, in the platform
+frame), then the PoseStamped, TwistStamped and AccelStamped of the commanded platform
+motion, all stamped ``start + t`` and written at that bag time. Mode ``trajectory``: every
+``chunk`` samples are one WrenchStamped and one MultiDOFJointTrajectory on
+``desired_trajectory`` (``builders.task_trajectory_message``), both stamped with the
+chunk's first sample and written at that bag time, point j with time_from_start = its
+sample's stamp minus that (as the live ``trajectory_publisher`` sends them). The platform
+motion is the core's: gamma and its rates from the UPU constraint, the twist and
+acceleration from the task rates (``platform_rows_from_task``), so the node's projection recovers
+the task state exactly.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Optional
+
+import numpy as np
+from pm5dyn_ros.codec import builders
+from pm5dyn_ros.codec.message_classes import MessageTypes
+from pm5dyn_ros.codec.stamps import seconds_to_ns
+from pm5dyn_ros.codec.topics import DESIRED_TRAJECTORY, EXTERNAL_WRENCH, INPUTS, MOTION_INPUTS
+from pm5dyn_ros.codec.values import ACCELERATION, OMEGA, OMEGA_DOT, ORIENTATION, POSITION, VELOCITY
+from pm5dyn_ros.core import default_model, Model, Pm5dynError
+from pm5dyn_ros.core.kinematics import platform_rows_from_task
+from pm5dyn_ros.offline.bagio import BagWriter, Storage
+from pm5dyn_ros.offline.bagtopics import BagTopics
+from pm5dyn_ros.paper import circle_trajectory, DURATION, LOAD_CASES, sample_times
+from pm5dyn_ros.pipeline import PipelineConfig
+
+#: Default stamp of the first sample (s); a zero stamp means "unset" to many ROS tools.
+DEFAULT_START = 1.0
+#: Samples converted per step (bounds memory for long trajectories).
+CHUNK = 4096
+#: ``TrajectoryOptions.mode`` values: the three motion topics, or desired_trajectory.
+MODES = ('topics', 'trajectory')
+
+
+@dataclass(frozen=True)
+class TrajectoryOptions:
+    """What ``write_trajectory_bag`` writes."""
+
+    case: str = 'a'
+    rate: float = 1000.0
+    duration: float = DURATION
+    start: float = DEFAULT_START
+    storage: Storage = Storage.MCAP
+    base_frame: str = PipelineConfig.base_frame
+    platform_frame: str = PipelineConfig.platform_frame
+    mode: str = 'topics'
+    chunk: int = 1  # samples per desired_trajectory message (mode trajectory)
+    platform_joint: str = PipelineConfig.platform_joint
+
+
+class TrajectoryError(Pm5dynError, ValueError):
+    """The trajectory options are invalid (unknown case, bad rate or duration)."""
+
+
+def write_trajectory_bag(path: Path, options: TrajectoryOptions,
+                         topics: Optional[BagTopics] = None, model: Optional[Model] = None,
+                         force: bool = False,
+                         progress: Optional[Callable[[int, int], None]] = None) -> int:
+    """
+    Write the paper trajectory bag at ``path``; return the number of samples.
+
+    ``progress(done, total)`` is called after each chunk of samples.
+    """
+    if options.case not in LOAD_CASES:
+        raise TrajectoryError(f'unknown load case {options.case!r}; choose from '
+                              + ', '.join(sorted(LOAD_CASES)))
+    try:
+        times = sample_times(options.rate, options.duration)
+    except ValueError as exc:
+        raise TrajectoryError(str(exc))
+    if not np.isfinite(options.start) or options.start < 0.0:
+        raise TrajectoryError(f'start must be a finite time >= 0 s, got {options.start}')
+    if options.mode not in MODES:
+        raise TrajectoryError(f'unknown mode {options.mode!r}; choose from ' + ', '.join(MODES))
+    if isinstance(options.chunk, bool) or not isinstance(options.chunk, int) \
+            or options.chunk < 1:
+        raise TrajectoryError(f'chunk must be an integer >= 1 sample, got {options.chunk!r}')
+    if options.mode == 'topics' and options.chunk != 1:
+        raise TrajectoryError(f'chunk ({options.chunk}) needs mode trajectory: the three '
+                              'topics carry one sample per message')
+    topics = topics or BagTopics()
+    model = model or default_model()
+    start_ns = seconds_to_ns(options.start)
+    with BagWriter(path, options.storage, force=force) as bag:
+        types = MessageTypes.from_rosbags(bag.typestore)
+        names = INPUTS if options.mode == 'topics' else (EXTERNAL_WRENCH, DESIRED_TRAJECTORY)
+        for name, msgtype in topics.types(names).items():
+            bag.add_topic(name, msgtype)
+        write = _write_topics if options.mode == 'topics' else _write_trajectory
+        step = CHUNK if options.mode == 'topics' else options.chunk * max(
+            1, CHUNK // options.chunk)
+        for first in range(0, times.size, step):
+            t = times[first:first + step]
+            write(bag, types, model, topics, options, start_ns + np.array(
+                [seconds_to_ns(float(v)) for v in t], dtype=np.int64), t)
+            if progress is not None:
+                progress(min(first + step, times.size), times.size)
+    return int(times.size)
+
+
+def _write_topics(bag: BagWriter, types: MessageTypes, model: Model,
+                  topics: BagTopics, options: TrajectoryOptions, stamps: np.ndarray,
+                  t: np.ndarray) -> None:
+    """Write samples at times ``t`` (stamps ``stamps``) as wrench, pose, twist, accel."""
+    load = LOAD_CASES[options.case]
+    wrench_topic = topics[EXTERNAL_WRENCH]
+    motion_topics = [topics[n] for n in MOTION_INPUTS]
+    rows = platform_rows_from_task(model, *circle_trajectory(t))
+    for i in range(t.size):
+        stamp = int(stamps[i])
+        r = rows[i]
+        parts = builders.motion_messages(
+            types, stamp, options.base_frame, r[POSITION], r[ORIENTATION], r[VELOCITY],
+            r[OMEGA], r[ACCELERATION], r[OMEGA_DOT])
+        wrench = builders.wrench_message(types, stamp, options.platform_frame,
+                                         load.force, load.moment)
+        bag.write(wrench_topic, stamp, wrench)  # first: it applies to this sample
+        for name, msg in zip(motion_topics, parts):
+            bag.write(name, stamp, msg)
+
+
+def _write_trajectory(bag: BagWriter, types: MessageTypes, model: Model,
+                      topics: BagTopics, options: TrajectoryOptions, stamps: np.ndarray,
+                      t: np.ndarray) -> None:
+    """Write samples at times ``t`` as desired_trajectory messages of ``chunk`` points."""
+    load = LOAD_CASES[options.case]
+    x, xd, xdd = circle_trajectory(t)
+    for first in range(0, t.size, options.chunk):
+        part = slice(first, first + options.chunk)
+        stamp = int(stamps[first])
+        bag.write(topics[EXTERNAL_WRENCH], stamp, builders.wrench_message(
+            types, stamp, options.platform_frame, load.force, load.moment))
+        bag.write(topics[DESIRED_TRAJECTORY], stamp, builders.task_trajectory_message(
+            types, model, stamp, options.base_frame, options.platform_joint,
+            stamps[part] - stamp, x[part], xd[part], xdd[part]))

@@ -1,0 +1,301 @@
+# Copyright 2026 pm5dyn_ros contributors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+"""
+Replay a recorded bag through the node's pipeline: bag -> decode -> rules -> outputs.
+
+Every message is decoded from its stored bytes (``codec``) and fed to the node's own
+``DynamicsProcessor`` in bag order (checks, pairing, the wrench rule); complete
+three-topic samples are computed ``chunk`` at a time by its batch path
+(``process_samples``: the node's rules and rejection codes, one kernel call) and
+desired_trajectory messages one by one (``add_trajectory``). The outputs go to the output
+bag (the node's output topics and types, header stamps preserved), the CSV and the plot
+recorder, so memory stays bounded however long the bag is.
+"""
+
+from __future__ import annotations
+
+from contextlib import ExitStack
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Dict, List, Optional
+
+import numpy as np
+from pm5dyn_ros.codec import cdr
+from pm5dyn_ros.codec.topics import (
+    DESIRED_TRAJECTORY, EXTERNAL_WRENCH, MOTION_INPUTS, SAMPLE_OUTPUTS, TRAJECTORY_OUTPUTS,
+)
+from pm5dyn_ros.codec.values import StampedValues
+from pm5dyn_ros.core import default_model, DynamicsResult, Model
+from pm5dyn_ros.offline.bagio import BagReader, BagWriter, CorruptBagError, prepare_output
+from pm5dyn_ros.offline.bagio import Storage
+from pm5dyn_ros.offline.bagtopics import BagTopics
+from pm5dyn_ros.offline.csvout import CsvWriter
+from pm5dyn_ros.offline.plots import plot_forces, SeriesRecorder
+from pm5dyn_ros.offline.summary import ReplaySummary
+from pm5dyn_ros.pipeline import BatchOutcome, DynamicsProcessor, PipelineConfig
+from pm5dyn_ros.pipeline import TrajectoryOutcome
+from pm5dyn_ros.pipeline.pairing import ACCEL, POSE, Sample, TWIST
+from pm5dyn_ros.pipeline.rules import result_rows
+from pm5dyn_ros.pipeline.wire import Messages, WireProcessor
+from pm5dyn_ros.pipeline.wrench import WrenchLookup
+
+#: Samples computed per batch.
+CHUNK = 4096
+
+
+@dataclass(frozen=True)
+class ReplayOptions:
+    """How to pair and compute: the model, bag topics and the node's own parameters."""
+
+    model: Model = field(default_factory=default_model)
+    topics: BagTopics = field(default_factory=BagTopics)
+    config: PipelineConfig = field(default_factory=PipelineConfig)
+    chunk: int = CHUNK
+
+
+@dataclass(frozen=True)
+class ReplayOutputs:
+    """Where the results go; None skips that output."""
+
+    bag: Optional[Path] = None
+    csv: Optional[Path] = None
+    plot: Optional[Path] = None
+    storage: Optional[Storage] = None   # None: the input bag's storage
+    title: Optional[str] = None         # plot title; None: described from the wrench
+    force: bool = False
+
+
+@dataclass
+class _Pending:
+    """Paired samples waiting for the next batch: the sample, its wrench, its bag time."""
+
+    samples: List[Sample] = field(default_factory=list)
+    wrenches: List[WrenchLookup] = field(default_factory=list)
+    times: List[int] = field(default_factory=list)
+
+    def clear(self) -> None:
+        """Forget every pending sample."""
+        self.samples.clear()
+        self.wrenches.clear()
+        self.times.clear()
+
+
+class _Sinks:
+    """The open outputs of one replay, fed batch by batch."""
+
+    def __init__(self, options: ReplayOptions, outputs: ReplayOutputs,
+                 bag: Optional[BagWriter], csv: Optional[CsvWriter], motion: bool,
+                 trajectory: bool) -> None:
+        """Open the outputs: the three-topic outputs if ``motion``, trajectory ones if so."""
+        self.bag = bag
+        self.csv = csv
+        self.series = SeriesRecorder() if outputs.plot is not None else None
+        cfg = options.config
+        self.encoder = cdr.OutputEncoder(cfg.joint_names, cfg.base_frame, cfg.constraint_joint)
+        self.topics = options.topics
+        self.sample_topics = [options.topics[n] for n in SAMPLE_OUTPUTS]
+        if bag is not None:
+            names = (SAMPLE_OUTPUTS if motion else ()) + (TRAJECTORY_OUTPUTS if trajectory
+                                                          else ())
+            for name, msgtype in options.topics.types(names).items():
+                bag.add_topic(name, msgtype)
+        self.origin_ns: Optional[int] = None
+
+    def write(self, outcome: BatchOutcome, times: np.ndarray, summary: ReplaySummary) -> None:
+        """Write the accepted samples of one batch (bag times ``times``) everywhere."""
+        good = outcome.good
+        stamps, times, x = outcome.times_ns[good], times[good], outcome.x[good]
+        res = result_rows(outcome.computed.result(), good)
+        self._record(stamps, x, res, summary)
+        if self.bag is not None and len(stamps):
+            encoded = self.encoder.encode_samples(stamps, res.f, res.l, res.ld, res.tau_c,
+                                                  res.tau_c_vec)
+            write = self.bag.write_raw
+            for t, *raw in zip(times.tolist(), *encoded):
+                for topic, data in zip(self.sample_topics, raw):
+                    write(topic, t, data)
+
+    def write_trajectory(self, outcome: TrajectoryOutcome, messages: Messages, time_ns: int,
+                         summary: ReplaySummary) -> None:
+        """Write what the node publishes for one desired_trajectory message (bag time)."""
+        if not outcome.published:
+            return
+        if self.bag is not None:
+            for name, data in messages:
+                self.bag.write_raw(self.topics[name], time_ns, data)
+        rows = np.array(outcome.published, dtype=np.int64)
+        assert outcome.x is not None
+        self._record(np.array(outcome.point_times_ns, dtype=np.int64)[rows], outcome.x[rows],
+                     outcome.published_result(), summary)
+
+    def _record(self, stamps: np.ndarray, x: np.ndarray, res: DynamicsResult,
+                summary: ReplaySummary) -> None:
+        """Account for accepted samples in the summary, the CSV and the plot."""
+        summary.add_results(stamps, res)
+        if len(stamps) == 0:
+            return
+        if self.origin_ns is None:
+            self.origin_ns = int(stamps[0])
+        if self.csv is not None:
+            self.csv.write(stamps, x, res)
+        if self.series is not None:
+            self.series.add((stamps - self.origin_ns) * 1e-9, res.f, res.tau_c)
+
+
+def _compute(processor: DynamicsProcessor, pending: _Pending, sinks: _Sinks,
+             summary: ReplaySummary) -> None:
+    """Compute the pending samples with the node's batch path, write them, clear them."""
+    if pending.samples:
+        outcome = processor.process_samples(pending.samples, pending.wrenches)
+        sinks.write(outcome, np.array(pending.times, dtype=np.int64), summary)
+    pending.clear()
+
+
+def describe_wrench(first: Optional[StampedValues], constant: bool) -> str:
+    """Return a plot title fragment for the external load seen in a replay."""
+    if first is None:
+        return 'no external wrench'
+    if not constant:
+        return f'time-varying external wrench (frame {first.frame_id})'
+    force = ', '.join(f'{v:g}' for v in first.values[0:3])
+    torque = ', '.join(f'{v:g}' for v in first.values[3:6])
+    return f'external wrench F = ({force}) N, M = ({torque}) N m in {first.frame_id}'
+
+
+@dataclass
+class _WrenchSeen:
+    """The first accepted external wrench of a replay and whether every later one equals it."""
+
+    first: Optional[StampedValues] = None
+    constant: bool = True
+
+    def add(self, wrench: StampedValues) -> None:
+        """Take an accepted external wrench."""
+        if self.first is None:
+            self.first = wrench
+        elif (wrench.values, wrench.frame_id) != (self.first.values, self.first.frame_id):
+            self.constant = False
+
+
+def replay(in_bag: Path, options: ReplayOptions, outputs: ReplayOutputs,
+           progress: Optional[Callable[[int, int], None]] = None) -> ReplaySummary:
+    """
+    Replay ``in_bag``; return the summary.
+
+    On a corrupt or truncated input, everything computed before the damage is written and
+    closed properly, then ``CorruptBagError`` is raised with ``summary`` attached.
+    """
+    topics = options.topics
+    for path in (outputs.bag, outputs.csv, outputs.plot):
+        if path is not None:
+            prepare_output(path, outputs.force)
+    summary = ReplaySummary()
+    with BagReader(in_bag) as reader:
+        have = reader.topics()
+        motion = topics.types(MOTION_INPUTS)
+        trajectory = topics[DESIRED_TRAJECTORY] in have
+        if trajectory:  # then the three topics are optional
+            motion = {name: msgtype for name, msgtype in motion.items() if name in have}
+            reader.require(topics.types([DESIRED_TRAJECTORY]))
+        reader.require(motion)
+        wanted = dict(motion, **(topics.types([DESIRED_TRAJECTORY]) if trajectory else {}))
+        if topics[EXTERNAL_WRENCH] in have:
+            reader.require(topics.types([EXTERNAL_WRENCH]))
+            wanted.update(topics.types([EXTERNAL_WRENCH]))
+        total = reader.message_count(wanted)
+        storage = outputs.storage or reader.storage
+        error: Optional[CorruptBagError] = None
+        seen = _WrenchSeen()
+        with ExitStack() as stack:
+            bag = (stack.enter_context(BagWriter(outputs.bag, storage, force=outputs.force))
+                   if outputs.bag else None)
+            csv = stack.enter_context(CsvWriter(outputs.csv)) if outputs.csv else None
+            sinks = _Sinks(options, outputs, bag, csv, len(motion) == 3, trajectory)
+            try:
+                _run(reader, wanted, options, summary, sinks, seen, total, progress)
+            except CorruptBagError as exc:
+                summary.error = str(exc)
+                error = exc
+    if outputs.plot is not None and sinks.series is not None:
+        t, f, tau = sinks.series.arrays()
+        title = outputs.title or ('pm5dyn replay of ' + in_bag.name + ': '
+                                  + describe_wrench(seen.first, seen.constant))
+        plot_forces(outputs.plot, t, f, tau, title)
+    if error is not None:
+        error.summary = summary  # type: ignore[attr-defined]
+        raise error
+    return summary
+
+
+#: The decoder of each input's serialized bytes.
+_DECODERS: Dict[str, Callable[[bytes], Any]] = {
+    POSE: cdr.decode_pose_stamped, TWIST: cdr.decode_twist_stamped,
+    ACCEL: cdr.decode_accel_stamped, EXTERNAL_WRENCH: cdr.decode_wrench_stamped,
+}
+
+
+def _run(reader: BagReader, wanted: Dict[str, str], options: ReplayOptions,
+         summary: ReplaySummary, sinks: _Sinks, seen: _WrenchSeen, total: int,
+         progress: Optional[Callable[[int, int], None]]) -> None:
+    """Feed every message to the node's processor in bag order, computing chunk by chunk."""
+    topics = options.topics
+    kinds = {topics[name]: kind for name, kind in zip(MOTION_INPUTS, (POSE, TWIST, ACCEL))}
+    inputs = MOTION_INPUTS + (EXTERNAL_WRENCH, DESIRED_TRAJECTORY)
+    names = {topics[name]: name for name in inputs}
+    wrench_topic = topics[EXTERNAL_WRENCH]
+    trajectory_topic = topics[DESIRED_TRAJECTORY]
+    joint = options.config.platform_joint
+    wire = WireProcessor(options.model, options.config)
+    processor = wire.processor
+    pending = _Pending()
+    counts = dict.fromkeys(wanted, 0)
+    summary.messages = counts
+    done = 0
+    try:
+        for item in reader.messages(wanted, raw=True):
+            topic = item.topic
+            counts[topic] += 1
+            done += 1
+            try:
+                if topic == trajectory_topic:
+                    outcome = processor.add_trajectory(
+                        cdr.decode_multidof_trajectory(item.msg, joint))
+                    sinks.write_trajectory(outcome, wire.trajectory_messages(outcome),
+                                           item.time_ns, summary)
+                    continue
+                decoded = _DECODERS[EXTERNAL_WRENCH if topic == wrench_topic
+                                    else kinds[topic]](item.msg)
+            except cdr.CdrError as exc:
+                processor.reject_message(names[topic], exc.code, str(exc))
+                continue
+            if topic == wrench_topic:
+                if processor.add_wrench(decoded) is None:
+                    seen.add(decoded)
+                continue
+            sample = processor.pair(kinds[topic], decoded)
+            if sample is None:
+                continue
+            pending.samples.append(sample)
+            pending.wrenches.append(processor.wrench_at(sample.stamp_ns))
+            pending.times.append(item.time_ns)
+            if len(pending.samples) >= options.chunk:
+                _compute(processor, pending, sinks, summary)
+                if progress is not None:
+                    progress(done, total)
+    finally:
+        processor.flush()
+        _compute(processor, pending, sinks, summary)
+        summary.counts = processor.stats()
+        if progress is not None:
+            progress(done, total)

@@ -1,0 +1,292 @@
+# Copyright 2026 pm5dyn_ros contributors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+"""
+Computing validated samples and judging the results: the shared core of every input.
+
+``compute`` projects N commanded platform motions onto the task coordinates and runs the
+inverse dynamics (two kernel calls: ``task_rows_from_platform`` and ``solve_rows``), so a
+three-topic sample, a point of a one-point desired_trajectory message, a chunk and a
+replay batch all go through the same code. ``judge`` applies the sample rules (Euler
+singularity, the core's status, the yaw rule) to the results, and ``compute_batch`` does
+both for N samples with their external wrenches and counts the warnings.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable, Dict, List, Mapping, Optional, Sequence, Tuple
+
+import numpy as np
+from pm5dyn_ros.codec.stamps import NS_PER_S
+from pm5dyn_ros.codec.values import ORIENTATION
+from pm5dyn_ros.core import DynamicsResult, kernel, Model, WrenchFrame
+from pm5dyn_ros.core.dynamics import (
+    LOAD_WIDTH, MEANINGLESS, package_row, package_rows, solve_motions,
+)
+from pm5dyn_ros.pipeline.config import PipelineConfig
+from pm5dyn_ros.pipeline.counters import Counters
+from pm5dyn_ros.pipeline.rules import (
+    euler_rejection, euler_singular, FieldNames, Notice, Rejection, status_rejection,
+    yaw_disagrees, yaw_text,
+)
+from pm5dyn_ros.pipeline.wrench import WrenchBatch, WrenchLookup, WrenchState
+
+_STATUS = kernel.COLUMN['status']
+_GAMMA, _GAMMA_D = kernel.COLUMN['gamma'], kernel.COLUMN['gamma_d']
+_COND = kernel.COLUMN['cond']
+_MARGIN = slice(kernel.COLUMN['stroke_margin'], kernel.COLUMN['stroke_margin'] + 5)
+_L, _LD, _LDD, _F = (slice(kernel.COLUMN[name], kernel.COLUMN[name] + 5)
+                     for name in ('l', 'ld', 'ldd', 'f'))
+_TAU_C = kernel.COLUMN['tau_c']
+#: The input row's wrench part when no wrench applies: zero, in the platform frame.
+_NO_LOAD = [0.0] * 6 + [1.0]
+
+
+@dataclass(slots=True)
+class Computed:
+    """
+    N samples computed together.
+
+    ``task`` (N, 17): x (5), xd (5), xdd (5), commanded yaw and yaw rate
+    (``kinematics.task_rows_from_platform``); ``rows`` (N, 44): the core's result rows
+    (``kernel.OUTPUT_LAYOUT``).
+    """
+
+    task: np.ndarray
+    rows: np.ndarray
+
+    @property
+    def x(self) -> np.ndarray:
+        """Return the task states (N, 5) the core saw."""
+        return self.task[:, 0:5]
+
+    def result(self) -> DynamicsResult:
+        """Return every sample as a batch ``DynamicsResult``."""
+        return package_rows(self.rows)
+
+    def outputs(self, keep: Optional[Sequence[int]] = None) -> Tuple[np.ndarray, ...]:
+        """
+        Return (l, ld, ldd, f, tau_c) of the samples ``keep`` (default all), unpackaged.
+
+        Views of the result rows (``kernel.OUTPUT_LAYOUT``) for the encoders, without
+        building a ``DynamicsResult``: (N, 5) arrays and tau_c (N,).
+        """
+        rows = self.rows if keep is None or len(keep) == self.rows.shape[0] else \
+            self.rows[np.asarray(keep, dtype=np.int64)]
+        return (rows[:, _L], rows[:, _LD], rows[:, _LDD], rows[:, _F], rows[:, _TAU_C])
+
+    def result_at(self, i: int) -> DynamicsResult:
+        """Return sample ``i`` as a one-sample ``DynamicsResult``."""
+        return package_row(self.rows[i])
+
+
+def compute(model: Model, motions: np.ndarray, wrenches: WrenchBatch) -> Computed:
+    """Project and compute N validated motions (N, 19) under their external wrenches."""
+    loads = np.empty((motions.shape[0], LOAD_WIDTH))
+    loads[:, 0:3] = wrenches.force
+    loads[:, 3:6] = wrenches.moment
+    loads[:, 6] = wrenches.in_platform
+    return Computed(*solve_motions(model, motions, loads))
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """What the sample rules say of N computed samples (indices into the batch)."""
+
+    rejections: Dict[int, Rejection]
+    yaw_disagreements: List[Tuple[int, str]]  # accepted with the constrained values
+
+
+def judge(model: Model, config: PipelineConfig, computed: Computed, motions: np.ndarray,
+          names: Callable[[int], FieldNames], skip: Optional[Mapping[int, object]] = None
+          ) -> Verdict:
+    """
+    Apply the Euler, status and yaw rules to N computed samples.
+
+    ``names(i)`` names sample i's fields in the texts; samples in ``skip`` (already
+    refused) are not judged. With ``strict_yaw`` a yaw disagreement is a rejection.
+    """
+    task, rows = computed.task, computed.rows
+    with np.errstate(invalid='ignore'):
+        issue = (euler_singular(task[:, 4]) | ~np.isfinite(task[:, 4])
+                 | (rows[:, _STATUS] != 0)
+                 | yaw_disagrees(config.yaw_tolerance, config.yaw_rate_tolerance, task[:, 15],
+                                 task[:, 16], rows[:, _GAMMA], rows[:, _GAMMA_D]))
+    rejections: Dict[int, Rejection] = {}
+    yaw: List[Tuple[int, str]] = []
+    for i in np.flatnonzero(issue).tolist():
+        if skip is not None and i in skip:
+            continue
+        t = task[i].tolist()
+        beta = t[4]
+        if not abs(beta) <= np.pi / 2 or euler_singular(beta):
+            rejections[i] = euler_rejection(names(i), motions[i, ORIENTATION], i)
+            continue
+        r = rows[i]
+        if r[_STATUS]:
+            rejections[i] = status_rejection(model, names(i), t[0:5], package_row(r), i)
+            continue
+        text = yaw_text(names(i), config.yaw_tolerance, config.yaw_rate_tolerance, t[15],
+                        t[16], float(r[_GAMMA]), float(r[_GAMMA_D]))
+        if config.strict_yaw:
+            rejections[i] = Rejection('yaw_disagreement', text + ' (strict_yaw)', i)
+        else:
+            yaw.append((i, text + ': the constrained values are used'))
+    return Verdict(rejections, yaw)
+
+
+def warn(counters: Counters, code: str, message: str) -> Notice:
+    """Return a Notice and keep its text as the counters' last warning."""
+    counters.last_warning = message
+    return Notice(code, message)
+
+
+def expired_notice(counters: Counters, config: PipelineConfig, stamp_ns: int,
+                   wrench_stamp_ns: int, age_ns: int) -> Notice:
+    """Return the warning of a sample whose latest external wrench is too old."""
+    return warn(counters, 'wrench_expired', (
+        f'external_wrench: the latest wrench (stamp {wrench_stamp_ns} ns) is '
+        f'{age_ns / NS_PER_S:.6g} s older than the sample (stamp {stamp_ns} ns), '
+        f'more than wrench_timeout {config.wrench_timeout:g} s: zero wrench applied'))
+
+
+@dataclass(slots=True)
+class SampleOutcome:
+    """
+    What became of one sample: its computation (if it got that far), or a rejection.
+
+    ``computed`` is None when the sample was refused before computing (a bad value or
+    frame); a sample the rules rejected after computing keeps it (``result`` then says
+    why, e.g. a negative stroke margin).
+    """
+
+    stamp_ns: int
+    computed: Optional[Computed] = None
+    rejection: Optional[Rejection] = None
+    notices: Tuple[Notice, ...] = ()
+
+    @property
+    def result(self) -> Optional[DynamicsResult]:
+        """Return the one-sample result, or None when the sample was not computed."""
+        return None if self.computed is None else self.computed.result_at(0)
+
+
+def compute_one(model: Model, config: PipelineConfig, counters: Counters, stamp_ns: int,
+                motion: Sequence[float], wrench: WrenchLookup, names: FieldNames
+                ) -> SampleOutcome:
+    """
+    Compute one validated motion (19 values) under its wrench lookup and judge it.
+
+    The float form of ``compute_batch``: the same rules and texts on Python floats, one
+    kernel call for the projection and one for the dynamics, no arrays but the result
+    row. Rejections are not counted here, warnings are.
+    """
+    notices: List[Notice] = []
+    if wrench.state is WrenchState.FRESH:
+        w = wrench.wrench
+        loads = [*w.force, *w.moment, 1.0 if w.frame is WrenchFrame.PLATFORM else 0.0]
+    else:
+        loads = _NO_LOAD
+        if wrench.state is WrenchState.EXPIRED:
+            counters.wrench_expired += 1
+            notices.append(expired_notice(counters, config, stamp_ns, wrench.stamp_ns,
+                                          wrench.age_ns))
+    computed = Computed(*solve_motions(model, np.array([motion]), np.array([loads])))
+    task = computed.task[0].tolist()
+    beta = task[4]
+    if not abs(beta) <= np.pi / 2 or euler_singular(beta):
+        return SampleOutcome(stamp_ns, None, euler_rejection(names, motion[3:7]),
+                             tuple(notices))
+    row = computed.rows[0]
+    r = row.tolist()
+    status = int(r[_STATUS])
+    if not status & MEANINGLESS:
+        counters.note_geometry(r[_MARGIN], r[_COND])
+    if status:
+        return SampleOutcome(stamp_ns, computed, status_rejection(
+            model, names, task[0:5], package_row(row)), tuple(notices))
+    gamma, gamma_d = r[_GAMMA], r[_GAMMA_D]
+    if yaw_disagrees(config.yaw_tolerance, config.yaw_rate_tolerance, task[15], task[16],
+                     gamma, gamma_d):
+        text = yaw_text(names, config.yaw_tolerance, config.yaw_rate_tolerance, task[15],
+                        task[16], gamma, gamma_d)
+        if config.strict_yaw:
+            return SampleOutcome(stamp_ns, computed, Rejection(
+                'yaw_disagreement', text + ' (strict_yaw)'), tuple(notices))
+        counters.yaw_warnings += 1
+        notices.append(warn(counters, 'yaw_disagreement',
+                            text + ': the constrained values are used'))
+    return SampleOutcome(stamp_ns, computed, None, tuple(notices))
+
+
+@dataclass(frozen=True)
+class BatchOutcome:
+    """
+    What became of N samples computed together.
+
+    ``good`` (N,) is True for the accepted samples; the others are in ``rejections``
+    (each with its index, in index order).
+    """
+
+    times_ns: np.ndarray
+    computed: Computed
+    good: np.ndarray
+    rejections: Tuple[Rejection, ...]
+    notices: Tuple[Notice, ...]
+
+    @property
+    def x(self) -> np.ndarray:
+        """Return the task states (N, 5) the core saw."""
+        return self.computed.x
+
+
+def compute_batch(model: Model, config: PipelineConfig, counters: Counters,
+                  motions: np.ndarray, times_ns: np.ndarray, wrenches: WrenchBatch,
+                  refused: Mapping[int, Rejection], names: Callable[[int], FieldNames]
+                  ) -> BatchOutcome:
+    """
+    Compute N samples, judge them and count their warnings (not their rejections).
+
+    ``refused`` are the samples rejected before computing (their motion rows hold a
+    stand-in). One yaw notice per disagreeing sample and one expired-wrench notice per
+    batch are returned; the counters count every one.
+    """
+    computed = compute(model, motions, wrenches)
+    verdict = judge(model, config, computed, motions, names, refused)
+    notices = [warn(counters, 'yaw_disagreement', text) for _, text in verdict.yaw_disagreements]
+    counters.yaw_warnings += len(verdict.yaw_disagreements)
+    bad = dict(refused)
+    bad.update(verdict.rejections)
+    n = times_ns.shape[0]
+    if wrenches.expired.any():
+        expired = wrenches.expired.copy()
+        expired[list(refused)] = False
+        if expired.any():
+            counters.wrench_expired += int(expired.sum())
+            i = int(np.flatnonzero(expired)[0])
+            notices.append(expired_notice(counters, config, int(times_ns[i]),
+                                          int(wrenches.wrench_stamp_ns[i]),
+                                          int(wrenches.age_ns[i])))
+    good = np.ones(n, dtype=bool)
+    if bad:
+        good[list(bad)] = False
+    # The latest computed sample's geometry (a rejected one's too: a negative margin or a
+    # large condition number is what a monitor wants to see).
+    last = next((i for i in range(n - 1, -1, -1) if i not in refused), -1)
+    if last >= 0:
+        row = computed.rows[last]
+        if not int(row[_STATUS]) & MEANINGLESS:  # no geometry from an unsolvable pose
+            counters.note_geometry(row[_MARGIN], float(row[_COND]))
+    return BatchOutcome(times_ns, computed, good, tuple(bad[i] for i in sorted(bad)),
+                        tuple(notices))

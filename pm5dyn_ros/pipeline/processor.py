@@ -1,0 +1,262 @@
+# Copyright 2026 pm5dyn_ros contributors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+"""
+The dynamics node's processing, without rclpy: decoded inputs in, results out.
+
+``DynamicsProcessor`` owns a ``Model``, a ``PipelineConfig`` and the ``Counters``. Its
+``add_pose``, ``add_twist``, ``add_accel`` and ``add_wrench`` take decoded messages
+(``codec.values.StampedValues``, from ``codec.cdr`` or ``codec.objects``): each part is
+checked on arrival (``rules``), paired by stamp (``pairing``) and, once its sample is
+complete, computed with the external wrench that applies (``wrench``) and judged
+(``compute.compute_one``). ``add_trajectory`` takes a decoded desired_trajectory message
+(``trajectory.process_trajectory``). ``pair`` + ``process_samples`` is the batch form the
+replay uses. What comes out are results, never messages: the node encodes them to bytes
+(``codec.cdr``), library users to message objects (``MessageProcessor``).
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any, Callable, Dict, Optional, Sequence, Tuple
+
+import numpy as np
+from pm5dyn_ros.codec.stamps import seconds_to_ns
+from pm5dyn_ros.codec.topics import DESIRED_ACCEL, DESIRED_POSE, DESIRED_TWIST, EXTERNAL_WRENCH
+from pm5dyn_ros.codec.values import StampedValues, TrajectoryRows
+from pm5dyn_ros.core import Model, WrenchFrame
+from pm5dyn_ros.pipeline.compute import BatchOutcome, compute_batch, compute_one, SampleOutcome
+from pm5dyn_ros.pipeline.config import PipelineConfig
+from pm5dyn_ros.pipeline.counters import Counters, TimingWindow
+from pm5dyn_ros.pipeline.pairing import ACCEL, POSE, Sample, StampSynchronizer, TWIST
+from pm5dyn_ros.pipeline.rules import (
+    checked_pose, checked_vectors, frame_error, MessageError, Rejection, SAMPLE_FIELDS,
+    STAND_IN_ROW,
+)
+from pm5dyn_ros.pipeline.trajectory import process_trajectory, TrajectoryOutcome
+from pm5dyn_ros.pipeline.wrench import AppliedWrench, WrenchBatch, WrenchLookup, WrenchTracker
+
+#: The node topic of each part kind.
+PART_TOPICS: Dict[str, str] = {POSE: DESIRED_POSE, TWIST: DESIRED_TWIST, ACCEL: DESIRED_ACCEL}
+_SAMPLE_NAMES = SAMPLE_FIELDS
+_TWIST_PARTS = ('linear', 'angular')
+
+
+class DynamicsProcessor:
+    """Decoded messages in, results (or a named rejection) out; see the module docstring."""
+
+    def __init__(self, model: Model, config: PipelineConfig = PipelineConfig()) -> None:
+        """Create a processor for ``model`` with the node parameters ``config``."""
+        self._model = model
+        self._config = config.validate()
+        self.counters = Counters()
+        self._times = TimingWindow(config.timing_window)
+        self._trajectory_times = TimingWindow(config.timing_window)
+        self._sync = StampSynchronizer(seconds_to_ns(config.sync_tolerance),
+                                       config.queue_size, self.counters)
+        self.wrenches = WrenchTracker(seconds_to_ns(config.wrench_timeout))
+        self._checks: Dict[str, Callable[[Tuple[float, ...]], Tuple[float, ...]]] = {
+            POSE: lambda v: checked_pose(v, self._config.quaternion_tolerance),
+            TWIST: lambda v: checked_vectors(v, f'{DESIRED_TWIST}.twist', _TWIST_PARTS),
+            ACCEL: lambda v: checked_vectors(v, f'{DESIRED_ACCEL}.accel', _TWIST_PARTS)}
+
+    # ------------------------------------------------------------------ configuration
+
+    @property
+    def model(self) -> Model:
+        """Return the model in use."""
+        return self._model
+
+    def set_model(self, model: Model) -> None:
+        """Use ``model`` (a ``Model`` from ``model_from_parameters`` is valid) from now on."""
+        self._model = model
+
+    @property
+    def config(self) -> PipelineConfig:
+        """Return the node parameters in use."""
+        return self._config
+
+    def set_config(self, config: PipelineConfig) -> None:
+        """Use ``config`` (validated here); pairing restarts if its parameters changed."""
+        config.validate()
+        old = self._config
+        if (config.sync_tolerance, config.queue_size) != (old.sync_tolerance, old.queue_size):
+            self._sync.flush()
+            self._sync = StampSynchronizer(seconds_to_ns(config.sync_tolerance),
+                                           config.queue_size, self.counters)
+        if config.timing_window != old.timing_window:
+            self._times = TimingWindow(config.timing_window)
+            self._trajectory_times = TimingWindow(config.timing_window)
+        self.wrenches.timeout_ns = seconds_to_ns(config.wrench_timeout)
+        self._config = config
+
+    def stats(self) -> Counters:
+        """Return a snapshot of every counter, with the compute-time percentiles (us)."""
+        snap = self.counters.snapshot()
+        snap.compute_time_us = self._times.percentiles_us()
+        snap.trajectory_time_us = self._trajectory_times.percentiles_us()
+        return snap
+
+    # ------------------------------------------------------------------ inputs
+
+    def add_pose(self, pose: StampedValues) -> Optional[SampleOutcome]:
+        """Take a decoded PoseStamped; return the outcome of the sample it completes."""
+        return self._add(POSE, pose)
+
+    def add_twist(self, twist: StampedValues) -> Optional[SampleOutcome]:
+        """Take a decoded TwistStamped; return the outcome of the sample it completes."""
+        return self._add(TWIST, twist)
+
+    def add_accel(self, accel: StampedValues) -> Optional[SampleOutcome]:
+        """Take a decoded AccelStamped; return the outcome of the sample it completes."""
+        return self._add(ACCEL, accel)
+
+    def _add(self, kind: str, part: StampedValues) -> Optional[SampleOutcome]:
+        sample = self.pair(kind, part)
+        return None if sample is None else self.process(sample)
+
+    def add_wrench(self, wrench: StampedValues) -> Optional[Rejection]:
+        """Take a decoded WrenchStamped; return a rejection (bad number or frame) or None."""
+        try:
+            values = checked_vectors(wrench.values, f'{EXTERNAL_WRENCH}.wrench',
+                                     ('force', 'torque'))
+        except MessageError as exc:
+            return self._reject_wrench(exc.code, str(exc))
+        cfg = self._config
+        if wrench.frame_id == cfg.base_frame:
+            frame = WrenchFrame.BASE
+        elif wrench.frame_id == cfg.platform_frame:
+            frame = WrenchFrame.PLATFORM
+        else:
+            return self._reject_wrench('unknown_frame_id', (
+                f'{EXTERNAL_WRENCH}.header.frame_id = {wrench.frame_id!r}: expected the base '
+                f'frame {cfg.base_frame!r} or the platform frame {cfg.platform_frame!r}'))
+        self.wrenches.add(wrench.stamp_ns, AppliedWrench(frame, values[0:3], values[3:6]))
+        return None
+
+    def _reject_wrench(self, code: str, message: str) -> Rejection:
+        self.counters.note_rejection(code, message, wrench=True)
+        return Rejection(code, message)
+
+    def add_trajectory(self, trajectory: TrajectoryRows) -> TrajectoryOutcome:
+        """
+        Take a decoded desired_trajectory message; return its outcome.
+
+        See ``trajectory.process_trajectory`` for the rules.
+        """
+        start = time.perf_counter_ns()
+        outcome = process_trajectory(self._model, self._config, self.counters,
+                                     self.wrenches, trajectory)
+        if outcome.published:
+            self._trajectory_times.add(time.perf_counter_ns() - start)
+        return outcome
+
+    def reject_message(self, topic: str, code: str, text: str) -> Rejection:
+        """Count an input message that could not be decoded at all (bytes that lie)."""
+        rejection = Rejection(code, f'{topic}: {text}')
+        self.count_rejection(rejection)
+        return rejection
+
+    def count_lost(self, topic: str, count: int) -> None:
+        """Count ``count`` messages of ``topic`` that the middleware reported lost."""
+        self.counters.count(self.counters.messages_lost, topic, count)
+
+    def count_rejection(self, rejection: Rejection) -> Rejection:
+        """Count a sample's rejection by its code and keep its text."""
+        self.counters.note_rejection(rejection.code, rejection.message)
+        return rejection
+
+    def flush(self) -> int:
+        """Drop the pending incomplete samples (end of a bag); return how many."""
+        return self._sync.flush()
+
+    # ------------------------------------------------------------------ samples
+
+    def pair(self, kind: str, part: StampedValues) -> Optional[Sample]:
+        """
+        Check and pair a pose/twist/accel (``kind`` POSE/TWIST/ACCEL), not computing.
+
+        Returns the sample it completes, if any; each part is stored as (frame_id,
+        checked values) or (frame_id, MessageError).
+        """
+        try:
+            item: Any = self._checks[kind](part.values)
+        except MessageError as exc:
+            item = exc
+        return self._sync.add(kind, part.stamp_ns, (part.frame_id, item))
+
+    def process(self, sample: Sample) -> SampleOutcome:
+        """Compute one complete sample from ``pair``, with the wrench that applies now."""
+        start = time.perf_counter_ns()
+        refused = self._part_rejection(sample)
+        if refused is not None:
+            return SampleOutcome(sample.stamp_ns, rejection=self.count_rejection(refused))
+        outcome = compute_one(self._model, self._config, self.counters, sample.stamp_ns,
+                              self._motion(sample), self.wrenches.lookup(sample.stamp_ns),
+                              _SAMPLE_NAMES)
+        if outcome.rejection is not None:
+            self.count_rejection(outcome.rejection)
+            return outcome
+        self.counters.computed += 1
+        self._times.add(time.perf_counter_ns() - start)
+        return outcome
+
+    def wrench_at(self, stamp_ns: int) -> WrenchLookup:
+        """
+        Return the wrench that applies to a sample completed now at ``stamp_ns``.
+
+        For ``process_samples``: call it when ``pair`` returns the sample, before later
+        wrenches arrive (the rule of a live sample).
+        """
+        return self.wrenches.lookup(stamp_ns)
+
+    def process_samples(self, samples: Sequence[Sample],
+                        wrenches: Sequence[WrenchLookup]) -> BatchOutcome:
+        """
+        Compute N complete samples (from ``pair``) with one batch call.
+
+        The rules, rejection codes and texts of ``process``; rejections and computed
+        samples are counted as there.
+        """
+        n = len(samples)
+        motions = np.empty((n, len(STAND_IN_ROW)))
+        refused: Dict[int, Rejection] = {}
+        for i, sample in enumerate(samples):
+            rejection = self._part_rejection(sample)
+            if rejection is None:
+                motions[i] = self._motion(sample)
+            else:
+                refused[i] = Rejection(rejection.code, rejection.message, i)
+                motions[i] = STAND_IN_ROW
+        times = np.fromiter((s.stamp_ns for s in samples), dtype=np.int64, count=n)
+        out = compute_batch(self._model, self._config, self.counters, motions, times,
+                            WrenchBatch.of(wrenches), refused, lambda i: _SAMPLE_NAMES)
+        for rejection in out.rejections:
+            self.count_rejection(rejection)
+        self.counters.computed += int(out.good.sum())
+        return out
+
+    @staticmethod
+    def _motion(sample: Sample) -> Tuple[float, ...]:
+        return sample.pose[1] + sample.twist[1] + sample.accel[1]
+
+    def _part_rejection(self, sample: Sample) -> Optional[Rejection]:
+        """Return why a complete sample's parts cannot be used (bad value, frame), if so."""
+        base = self._config.base_frame
+        for kind, (frame_id, item) in ((POSE, sample.pose), (TWIST, sample.twist),
+                                       (ACCEL, sample.accel)):
+            if isinstance(item, MessageError):
+                return Rejection(item.code, str(item))
+            if frame_id != base:
+                return frame_error(PART_TOPICS[kind], frame_id, base)
+        return None

@@ -1,0 +1,160 @@
+# Copyright 2026 pm5dyn_ros contributors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+"""
+The node's path from serialized input bytes to serialized output bytes, without rclpy.
+
+``WireProcessor.handle(topic, data)`` decodes one input message (``codec.cdr``), feeds it
+to the ``DynamicsProcessor`` and returns the output messages to publish as
+(topic, bytes) pairs, encoded by ``cdr.OutputEncoder``: the bytes rclpy would have
+produced from the same message objects. Undecodable bytes, rejections and warnings go to
+the ``log`` callback (level, text) and the counters. The rclpy node publishes what comes
+out; the replay writes it to a bag; the benchmarks time it.
+"""
+
+from __future__ import annotations
+
+from typing import Callable, Dict, List, Optional, Tuple
+
+from pm5dyn_ros.codec import cdr, topics
+from pm5dyn_ros.codec.stamps import NS_PER_S, seconds_to_ns
+from pm5dyn_ros.core import Model
+from pm5dyn_ros.pipeline.compute import SampleOutcome
+from pm5dyn_ros.pipeline.config import PipelineConfig
+from pm5dyn_ros.pipeline.processor import DynamicsProcessor
+from pm5dyn_ros.pipeline.trajectory import TrajectoryOutcome
+
+#: ``log`` levels.
+WARN, ERROR = 1, 2
+Messages = List[Tuple[str, bytes]]
+_NONE: Messages = []
+
+
+class WireProcessor:
+    """Serialized input messages in, serialized output messages out."""
+
+    def __init__(self, model: Model, config: PipelineConfig = PipelineConfig(),
+                 log: Optional[Callable[[int, str], None]] = None) -> None:
+        """Create the processor; ``log(level, text)`` receives errors and warnings."""
+        self.processor = DynamicsProcessor(model, config)
+        self._log = log if log is not None else (lambda level, text: None)
+        self._encoder = self._make_encoder(config)
+        self._handlers: Dict[str, Callable[[bytes], Messages]] = {
+            topics.DESIRED_POSE: self._pose, topics.DESIRED_TWIST: self._twist,
+            topics.DESIRED_ACCEL: self._accel, topics.EXTERNAL_WRENCH: self._wrench,
+            topics.DESIRED_TRAJECTORY: self._trajectory}
+
+    @staticmethod
+    def _make_encoder(config: PipelineConfig) -> cdr.OutputEncoder:
+        return cdr.OutputEncoder(config.joint_names, config.base_frame, config.constraint_joint)
+
+    def reconfigure(self, model: Model, config: PipelineConfig) -> None:
+        """Use a new (validated) model and config from the next message on."""
+        self.processor.set_model(model)
+        self.processor.set_config(config)
+        self._encoder = self._make_encoder(config)
+
+    def handle(self, topic: str, data: bytes) -> Messages:
+        """Take the bytes of one input message on ``topic``; return the messages to publish."""
+        return self._handlers[topic](data)
+
+    # ------------------------------------------------------------------ inputs
+
+    def _undecodable(self, topic: str, exc: cdr.CdrError) -> Messages:
+        rejection = self.processor.reject_message(topic, exc.code, str(exc))
+        self._log(ERROR, f'input ignored: {rejection.message}')
+        return _NONE
+
+    def _pose(self, data: bytes) -> Messages:
+        try:
+            part = cdr.decode_pose_stamped(data)
+        except cdr.CdrError as exc:
+            return self._undecodable(topics.DESIRED_POSE, exc)
+        return self._sample(self.processor.add_pose(part))
+
+    def _twist(self, data: bytes) -> Messages:
+        try:
+            part = cdr.decode_twist_stamped(data)
+        except cdr.CdrError as exc:
+            return self._undecodable(topics.DESIRED_TWIST, exc)
+        return self._sample(self.processor.add_twist(part))
+
+    def _accel(self, data: bytes) -> Messages:
+        try:
+            part = cdr.decode_accel_stamped(data)
+        except cdr.CdrError as exc:
+            return self._undecodable(topics.DESIRED_ACCEL, exc)
+        return self._sample(self.processor.add_accel(part))
+
+    def _wrench(self, data: bytes) -> Messages:
+        try:
+            wrench = cdr.decode_wrench_stamped(data)
+        except cdr.CdrError as exc:
+            return self._undecodable(topics.EXTERNAL_WRENCH, exc)
+        rejection = self.processor.add_wrench(wrench)
+        if rejection is not None:
+            self._log(ERROR, f'external wrench ignored: {rejection.message}')
+        return _NONE
+
+    def _trajectory(self, data: bytes) -> Messages:
+        try:
+            rows = cdr.decode_multidof_trajectory(data, self.processor.config.platform_joint)
+        except cdr.CdrError as exc:
+            return self._undecodable(topics.DESIRED_TRAJECTORY, exc)
+        return self.trajectory_messages(self.processor.add_trajectory(rows))
+
+    # ------------------------------------------------------------------ outputs
+
+    def _sample(self, outcome: Optional[SampleOutcome]) -> Messages:
+        """Return the four (five) messages of a computed three-topic sample."""
+        if outcome is None:
+            return _NONE
+        for notice in outcome.notices:
+            self._log(WARN, notice.message)
+        if outcome.rejection is not None:
+            self._log(ERROR, f'sample {outcome.stamp_ns} ns rejected: '
+                             f'{outcome.rejection.message}')
+            return _NONE
+        row = outcome.computed.rows[0].tolist()  # kernel.OUTPUT_LAYOUT
+        stamp, enc = outcome.stamp_ns, self._encoder
+        f, l, ld = row[0:5], row[16:21], row[21:26]
+        out = [(topics.FORCES, enc.forces(f)),
+               (topics.JOINT_STATE, enc.joint_state(stamp, l, ld, f)),
+               (topics.CONSTRAINT_TORQUE, enc.constraint_torque(stamp, row[10:13])),
+               (topics.CONSTRAINT_TORQUE_SCALAR, enc.constraint_torque_scalar(row[36]))]
+        cfg = self.processor.config
+        if cfg.publish_joint_trajectory:
+            sec, nanosec = divmod(seconds_to_ns(cfg.trajectory_time_from_start), NS_PER_S)
+            out.append((topics.JOINT_TRAJECTORY, enc.joint_trajectory(
+                stamp, [sec], [nanosec], [l], [ld], [row[26:31]], [f])))
+        return out
+
+    def trajectory_messages(self, outcome: TrajectoryOutcome) -> Messages:
+        """Return the two messages of a desired_trajectory outcome (none if withheld)."""
+        for notice in outcome.notices:
+            self._log(WARN, notice.message)
+        if outcome.rejections:
+            first = outcome.rejections[0]
+            what = 'published without them' if outcome.published else 'message not published'
+            self._log(ERROR, f'desired_trajectory {outcome.stamp_ns} ns: '
+                             f'{len(outcome.rejections)} point(s) rejected ({what}); '
+                             f'first: {first.message}')
+        if not outcome.published:
+            return _NONE
+        l, ld, ldd, f, tau_c = outcome.computed.outputs(outcome.published)
+        sec, nanosec = divmod(outcome.published_time_from_start_ns(), NS_PER_S)
+        enc, stamp = self._encoder, outcome.stamp_ns
+        return [(topics.JOINT_TRAJECTORY,
+                 enc.joint_trajectory(stamp, sec, nanosec, l, ld, ldd, f)),
+                (topics.CONSTRAINT_TORQUE_TRAJECTORY, enc.constraint_trajectory(
+                    stamp, sec, nanosec, tau_c))]

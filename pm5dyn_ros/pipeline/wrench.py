@@ -1,0 +1,189 @@
+# Copyright 2026 pm5dyn_ros contributors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+"""
+The external-wrench rule: which wrench applies to a sample (docs/node.md, wrench).
+
+The wrench that applies at a sample's stamp is the latest one stamped at or before it;
+when that one is older than the sample by more than the timeout, zero applies instead
+and the lookup says ``EXPIRED`` so the caller can warn. Stamps only, no wall clock, so
+the live node and the replay agree.
+"""
+
+from __future__ import annotations
+
+import bisect
+from dataclasses import dataclass
+import enum
+from typing import List, Optional, Sequence, Tuple
+
+import numpy as np
+from pm5dyn_ros.core import WrenchFrame
+
+Vec3 = Tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class AppliedWrench:
+    """A validated external wrench: its frame, force (N) and moment (N m) about its origin."""
+
+    frame: WrenchFrame
+    force: Vec3
+    moment: Vec3
+
+
+class WrenchState(enum.Enum):
+    """Which external wrench applied to a sample."""
+
+    NONE = 'none'        # no wrench stamped at or before the sample: zero applies
+    FRESH = 'fresh'      # the latest wrench not later than the sample applies
+    EXPIRED = 'expired'  # that wrench is older than the timeout: zero applies (warn)
+
+
+@dataclass(frozen=True)
+class WrenchLookup:
+    """The wrench for one sample: ``wrench`` is the applied one (None = zero)."""
+
+    state: WrenchState
+    wrench: Optional[AppliedWrench] = None
+    stamp_ns: int = 0
+    age_ns: int = 0
+
+
+_ZERO = (0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True)
+class WrenchBatch:
+    """
+    The external wrench that applies to each of N samples (the rule's outcome).
+
+    ``force``, ``moment`` (N, 3), zero where none applies; ``in_platform`` (N,) True where
+    the wrench is in the platform frame; ``expired`` (N,) True where the latest wrench was
+    too old (zero applied), with its ``wrench_stamp_ns`` and ``age_ns`` for the warning.
+    """
+
+    force: np.ndarray
+    moment: np.ndarray
+    in_platform: np.ndarray
+    expired: np.ndarray
+    wrench_stamp_ns: np.ndarray
+    age_ns: np.ndarray
+
+    @classmethod
+    def of(cls, lookups: Sequence[WrenchLookup]) -> 'WrenchBatch':
+        """Return the batch of N one-sample lookups (the replay collects them)."""
+        n = len(lookups)
+        force, moment = np.zeros((n, 3)), np.zeros((n, 3))
+        in_platform = np.ones(n, dtype=bool)  # a zero wrench: the frame does not matter
+        expired = np.zeros(n, dtype=bool)
+        stamps, ages = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
+        for i, look in enumerate(lookups):
+            if look.state is WrenchState.FRESH:
+                w = look.wrench
+                force[i], moment[i] = w.force, w.moment  # type: ignore[union-attr]
+                in_platform[i] = w.frame is WrenchFrame.PLATFORM  # type: ignore[union-attr]
+            elif look.state is WrenchState.EXPIRED:
+                expired[i], stamps[i], ages[i] = True, look.stamp_ns, look.age_ns
+        return cls(force, moment, in_platform, expired, stamps, ages)
+
+
+class WrenchTracker:
+    """
+    Keep recent external wrenches and pick the one that applies at a stamp.
+
+    ``history`` bounds how many wrenches stamped ahead of the samples are kept.
+    """
+
+    def __init__(self, timeout_ns: int, history: int = 64) -> None:
+        """Create an empty tracker (timeout_ns >= 0, history >= 1)."""
+        if timeout_ns < 0:
+            raise ValueError(f'timeout_ns must be >= 0, got {timeout_ns}')
+        if history < 1:
+            raise ValueError(f'history must be >= 1, got {history}')
+        self.timeout_ns = int(timeout_ns)
+        self.history = int(history)
+        self._stamps: List[int] = []  # sorted
+        self._wrenches: List[AppliedWrench] = []
+
+    def add(self, stamp_ns: int, wrench: AppliedWrench) -> None:
+        """Store a wrench stamped ``stamp_ns`` (a later one with the same stamp replaces it)."""
+        index = bisect.bisect_right(self._stamps, stamp_ns)
+        if index > 0 and self._stamps[index - 1] == stamp_ns:
+            self._wrenches[index - 1] = wrench
+            return
+        self._stamps.insert(index, stamp_ns)
+        self._wrenches.insert(index, wrench)
+        if len(self._stamps) > self.history:
+            del self._stamps[0], self._wrenches[0]
+
+    def lookup(self, stamp_ns: int) -> WrenchLookup:
+        """
+        Return the wrench that applies at ``stamp_ns``.
+
+        Wrenches older than the applicable one are forgotten, since samples come in
+        increasing stamp order.
+        """
+        self.forget_before(stamp_ns)
+        if not self._stamps or self._stamps[0] > stamp_ns:
+            return WrenchLookup(WrenchState.NONE)
+        wrench_stamp = self._stamps[0]
+        age = stamp_ns - wrench_stamp
+        if age > self.timeout_ns:
+            return WrenchLookup(WrenchState.EXPIRED, None, wrench_stamp, age)
+        return WrenchLookup(WrenchState.FRESH, self._wrenches[0], wrench_stamp, age)
+
+    def lookup_times(self, times_ns: np.ndarray) -> WrenchBatch:
+        """
+        Return the wrenches that apply at N stamps (the points of one trajectory message).
+
+        The same rule as ``lookup``, vectorised; afterwards the wrenches older than the one
+        that applies at the earliest stamp are forgotten.
+        """
+        times = np.asarray(times_ns, dtype=np.int64)
+        n = times.shape[0]
+        force, moment = np.zeros((n, 3)), np.zeros((n, 3))
+        in_platform = np.ones(n, dtype=bool)
+        expired = np.zeros(n, dtype=bool)
+        wrench_stamps, ages = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
+        if self._stamps and n:
+            stamps = np.array(self._stamps, dtype=np.int64)
+            index = np.searchsorted(stamps, times, side='right') - 1
+            known = index >= 0
+            ages[known] = times[known] - stamps[index[known]]
+            expired = known & (ages > self.timeout_ns)
+            fresh = known & ~expired
+            wrench_stamps[expired] = stamps[index[expired]]
+            if fresh.any():
+                used = index[fresh]
+                if used.min() == used.max():  # one wrench for every point: no table
+                    w = self._wrenches[int(used[0])]
+                    force[fresh], moment[fresh] = w.force, w.moment
+                    in_platform[fresh] = w.frame is WrenchFrame.PLATFORM
+                else:
+                    table = self._wrenches
+                    force[fresh] = np.array([table[i].force for i in used.tolist()])
+                    moment[fresh] = np.array([table[i].moment for i in used.tolist()])
+                    in_platform[fresh] = [table[i].frame is WrenchFrame.PLATFORM
+                                          for i in used.tolist()]
+            self.forget_before(int(times.min()))
+        return WrenchBatch(force, moment, in_platform, expired, wrench_stamps, ages)
+
+    def forget_before(self, stamp_ns: int) -> None:
+        """Forget the wrenches older than the one that applies at ``stamp_ns``."""
+        index = bisect.bisect_right(self._stamps, stamp_ns)
+        if index > 1:
+            del self._stamps[:index - 1], self._wrenches[:index - 1]
+
+
+ZERO_WRENCH = AppliedWrench(WrenchFrame.PLATFORM, _ZERO, _ZERO)
