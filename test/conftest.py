@@ -65,4 +65,5 @@ def random_valid_states(model: Model, seed: int, count: int) -> list:
 
 def pytest_report_header() -> str:
     """Say which dynamics implementation the tests exercise (``PM5DYN_KERNEL``)."""
-    return f'pm5dyn_ros dynamics: {kernel.backend()} ({kernel.__file__})'
+    where = kernel.COMPILED.__file__ if kernel.COMPILED is not None else kernel.__file__
+    return f'pm5dyn_ros dynamics: {kernel.backend()} ({where})'

@@ -114,8 +114,9 @@ def test_runtime_parameter_change_accepted_and_refused(ros):
     result = node.set_parameters([Parameter('model.platform.mass', value=-1.0)])[0]
     assert not result.successful and 'model.platform.mass' in result.reason
     assert node.processor.model.platform.mass == 120.0  # running model untouched
+    # a rigid-body inertia (it meets the triangle inequality) that is not axisymmetric
     result = node.set_parameters([Parameter('model.ups_cylinder.inertia',
-                                            value=[1.0, 2.0, 0.033, 0.0, 0.0, 0.0])])[0]
+                                            value=[1.2, 1.22, 0.05, 0.0, 0.0, 0.0])])[0]
     assert not result.successful and 'axisymmetric' in result.reason
     result = node.set_parameters([Parameter('model.geometry.stroke_max',
                                             value=[1.5] * 5)])[0]

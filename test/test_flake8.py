@@ -18,6 +18,7 @@ The fallback runs flake8 with ament_flake8's configuration (setup.cfg holds a co
 and the plugins ament_flake8 depends on (requirements-test.txt), so both give one verdict.
 """
 
+import importlib.metadata
 import os
 import subprocess
 import sys
@@ -42,10 +43,11 @@ def test_flake8() -> None:
         proc = subprocess.run(
             [sys.executable, '-m', 'flake8', 'pm5dyn_ros', 'test', 'launch', 'benchmarks',
              'tools', '.ci', 'setup.py'], cwd=ROOT, capture_output=True, text=True)
-        plugins = subprocess.run([sys.executable, '-m', 'flake8', '--version'],
-                                 capture_output=True, text=True).stdout
         for plugin in AMENT_PLUGINS:  # without them the fallback would check less
-            assert plugin in plugins.replace('_', '-'), f'flake8 plugin {plugin} is missing'
+            try:
+                importlib.metadata.distribution(plugin)
+            except importlib.metadata.PackageNotFoundError:
+                pytest.fail(f'flake8 plugin {plugin} is missing (requirements-test.txt)')
 
         assert proc.returncode == 0, 'flake8 found:\n' + proc.stdout + proc.stderr
         return

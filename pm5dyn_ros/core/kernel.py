@@ -25,8 +25,11 @@ an ImportError if it was not built). It is read once, at import.
 
 from __future__ import annotations
 
+import importlib.machinery
+import importlib.util
 import os
 import struct
+import sys
 from types import ModuleType
 from typing import Any, Dict, Optional, Tuple
 
@@ -73,13 +76,40 @@ MOTION_WIDTH = 19
 TASK_WIDTH = 17
 
 
+def _import_kernel() -> ModuleType:
+    """Import the extension from this package, else from another copy on ``sys.path``.
+
+    ``colcon test`` imports the package from its source tree, while ``colcon build``
+    compiled the extension into the install space; loading that one means the tests
+    exercise the kernel that ``ros2 run`` runs (the layout check below catches a copy
+    built from other sources).
+    """
+    try:
+        from pm5dyn_ros.core import _kernel  # type: ignore[attr-defined]
+        return _kernel
+    except ImportError:
+        pass
+    name = 'pm5dyn_ros.core._kernel'
+    for entry in sys.path:
+        for suffix in importlib.machinery.EXTENSION_SUFFIXES:
+            path = os.path.join(entry or os.curdir, 'pm5dyn_ros', 'core', '_kernel' + suffix)
+            spec = importlib.util.spec_from_file_location(name, path)
+            if spec is None or spec.loader is None or not os.path.isfile(path):
+                continue
+            module = importlib.util.module_from_spec(spec)
+            spec.loader.exec_module(module)
+            sys.modules[name] = module
+            return module
+    raise ImportError(f'{name} is not built (no C compiler at install time?)')
+
+
 def _load(choice: str) -> Optional[ModuleType]:
     if choice not in ('auto', 'python', 'compiled'):
         raise ImportError(f'PM5DYN_KERNEL={choice!r}: use auto, python or compiled')
     if choice == 'python':
         return None
     try:
-        from pm5dyn_ros.core import _kernel  # type: ignore[attr-defined]
+        _kernel = _import_kernel()
     except ImportError:
         if choice == 'compiled':
             raise
