@@ -156,3 +156,44 @@ def test_any_numbers_in_bytes_give_what_the_message_objects_give(samples) -> Non
             assert np.isfinite(forces.data).all()
             np.testing.assert_array_equal(forces.data, ref.result.f)
     assert wire.processor.stats().rejected == objects.stats().rejected
+
+
+def test_stamp_gaps_of_a_fixed_rate_stream_count_missing_messages() -> None:
+    """A 1 kHz stream with messages taken out: each missing one is counted and warned."""
+    from pm5dyn_ros.pipeline.diagnostics import DiagnosticsReporter, WARN
+    wire = WireProcessor(MODEL)
+    reporter = DiagnosticsReporter()
+    reporter.report(wire.processor.stats())
+    kept = [k for k in range(200) if k % 10 != 3 and not 50 <= k < 60]  # 19 + 10 missing
+    x, xd, xdd = paper.circle_trajectory(np.array(kept) / 1000.0)
+    for i, k in enumerate(kept):
+        for name, msg in zip(topics.MOTION_INPUTS, task_messages(
+                TYPES, MODEL, NS + k * 1_000_000, 'base', x[i], xd[i], xdd[i])):
+            wire.handle(name, _bytes(msg))
+    stats = wire.processor.stats()
+    assert stats.messages_missing == dict.fromkeys(topics.MOTION_INPUTS, 29)
+    report = reporter.report(stats)
+    assert report.level == WARN and '87 input messages missing' in report.message
+    assert dict(report.values)['messages_missing.desired_pose'] == '29'
+
+
+def test_irregular_stamps_are_not_counted_as_missing() -> None:
+    from pm5dyn_ros.pipeline.gaps import StampGaps
+    gaps = StampGaps()
+    for stamp in np.cumsum([10, 10, 17, 10, 26, 10, 43]):  # gaps of 1.7, 2.6, 4.3 periods
+        gaps.observe(int(stamp))
+    assert gaps.missing == 0
+    for stamp in (200, 210, 240, 270):  # 2 + 2 missing
+        gaps.observe(stamp)
+    assert gaps.missing == 4
+
+
+def test_a_missing_trajectory_chunk_is_counted_point_by_point() -> None:
+    wire = WireProcessor(MODEL)
+    tfs = np.arange(4) * 1_000_000
+    for k in (0, 1, 3, 4):  # chunk 2 (4 points) never arrives
+        t = (4 * k + np.arange(4)) / 1000.0
+        msg = task_trajectory_message(TYPES, MODEL, NS + 4 * k * 1_000_000, 'base', 'platform',
+                                      tfs, *paper.circle_trajectory(t))
+        assert wire.handle(topics.DESIRED_TRAJECTORY, _bytes(msg))
+    assert wire.processor.stats().messages_missing == {topics.DESIRED_TRAJECTORY: 4}

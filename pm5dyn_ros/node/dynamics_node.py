@@ -41,7 +41,7 @@ from pm5dyn_ros.node.run import run
 from pm5dyn_ros.pipeline import (
     apply_parameter_changes, ConfigError, DynamicsProcessor, NODE_PARAMETERS, PipelineConfig,
 )
-from pm5dyn_ros.pipeline.diagnostics import DiagnosticsReporter
+from pm5dyn_ros.pipeline.diagnostics import DiagnosticsReporter, WARN
 from pm5dyn_ros.pipeline.wire import ERROR, WireProcessor
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.event_handler import QoSMessageLostInfo, SubscriptionEventCallbacks
@@ -118,6 +118,8 @@ class DynamicsNode(Node):
 
     def _publish_diagnostics(self) -> None:
         report = self._reporter.report(self.processor.stats())
+        if report.level >= WARN and 'input messages' in report.message:
+            self.get_logger().warning(report.message)  # lost or missing inputs: say so
         self._diagnostics.publish(diagnostic_array(
             self._types, self.get_clock().now().nanoseconds, report.level,
             f'{self.get_name()}: feedforward dynamics', report.message, 'pm5dyn_ros',

@@ -40,7 +40,8 @@ class Counters:
     out_of_order: int = 0             # a part older than what was already emitted
     rejected: Dict[str, int] = field(default_factory=dict)         # by rejection code
     wrench_rejected: Dict[str, int] = field(default_factory=dict)  # by rejection code
-    messages_lost: Dict[str, int] = field(default_factory=dict)    # by topic (DDS)
+    messages_lost: Dict[str, int] = field(default_factory=dict)    # by topic (DDS event)
+    messages_missing: Dict[str, int] = field(default_factory=dict)  # by topic (stamp gaps)
     yaw_warnings: int = 0
     wrench_expired: int = 0
     trajectories_computed: int = 0    # desired_trajectory messages published

@@ -19,7 +19,8 @@ the processor's ``Counters``; the level reflects what happened since the previou
 
 * ERROR: a sample (a trajectory point counts as a sample) or an external wrench was
   rejected;
-* WARN: input messages were lost by the middleware, a sample was dropped (incomplete),
+* WARN: input messages were lost (the middleware's ``message_lost`` event) or are missing
+  (gaps in a fixed-rate stream's stamps: ``gaps``), a sample was dropped (incomplete),
   a duplicate or late part arrived, the yaw disagreed with the constraint (warn mode), or
   an expired wrench was replaced by zero;
 * OK otherwise (``idle`` when no sample was computed).
@@ -73,8 +74,7 @@ class DiagnosticsReporter:
                 return sum(now.values()) - sum(before.values())
             return now - before
 
-        rejected, wrench_rejected, lost = (delta('rejected'), delta('wrench_rejected'),
-                                           delta('messages_lost'))
+        rejected, wrench_rejected = delta('rejected'), delta('wrench_rejected')
         parts: List[str] = []
         level = OK
         if rejected or wrench_rejected:
@@ -89,12 +89,15 @@ class DiagnosticsReporter:
         if delta('trajectories_partial'):
             parts.append(f"{delta('trajectories_partial')} trajectory messages published "
                          'without their rejected points')
-        if lost:
-            level = max(level, WARN)
-            topics = ', '.join(f'{t} {n - prev.messages_lost.get(t, 0)}'
-                               for t, n in sorted(stats.messages_lost.items())
-                               if n != prev.messages_lost.get(t, 0))
-            parts.append(f'{lost} input messages lost by the middleware ({topics})')
+        for name, label in (('messages_lost', 'lost by the middleware'),
+                            ('messages_missing', 'missing (gaps in the stamps)')):
+            n = delta(name)
+            if n:
+                level = max(level, WARN)
+                now, before = getattr(stats, name), getattr(prev, name)
+                topics = ', '.join(f'{t} {k - before.get(t, 0)}' for t, k in sorted(now.items())
+                                   if k != before.get(t, 0))
+                parts.append(f'{n} input messages {label} ({topics})')
         for name, label in _WARN_FIELDS:
             n = delta(name)
             if n:
@@ -119,8 +122,10 @@ def diagnostic_values(stats: Counters) -> Tuple[Tuple[str, str], ...]:
     values.append(('wrenches_rejected', str(sum(stats.wrench_rejected.values()))))
     values += [(f'wrench_rejected.{k}', str(v))
                for k, v in sorted(stats.wrench_rejected.items())]
-    values.append(('messages_lost', str(sum(stats.messages_lost.values()))))
-    values += [(f'messages_lost.{k}', str(v)) for k, v in sorted(stats.messages_lost.items())]
+    for name in ('messages_lost', 'messages_missing'):
+        table = getattr(stats, name)
+        values.append((name, str(sum(table.values()))))
+        values += [(f'{name}.{k}', str(v)) for k, v in sorted(table.items())]
     values += [
         ('duplicate_parts', str(stats.duplicates)),
         ('out_of_order_parts', str(stats.out_of_order)),

@@ -86,7 +86,7 @@ class StampSynchronizer:
 
     @property
     def pending(self) -> int:
-        """Number of incomplete samples waiting for their other parts."""
+        """Return the number of incomplete samples waiting for their other parts."""
         return len(self._pending)
 
     def add(self, kind: str, stamp_ns: int, item: Any) -> Optional[Sample]:

@@ -32,12 +32,15 @@ from typing import Any, Callable, Dict, Optional, Sequence, Tuple
 
 import numpy as np
 from pm5dyn_ros.codec.stamps import seconds_to_ns
-from pm5dyn_ros.codec.topics import DESIRED_ACCEL, DESIRED_POSE, DESIRED_TWIST, EXTERNAL_WRENCH
+from pm5dyn_ros.codec.topics import (
+    DESIRED_ACCEL, DESIRED_POSE, DESIRED_TRAJECTORY, DESIRED_TWIST, EXTERNAL_WRENCH,
+)
 from pm5dyn_ros.codec.values import StampedValues, TrajectoryRows
 from pm5dyn_ros.core import Model, WrenchFrame
 from pm5dyn_ros.pipeline.compute import BatchOutcome, compute_batch, compute_one, SampleOutcome
 from pm5dyn_ros.pipeline.config import PipelineConfig
 from pm5dyn_ros.pipeline.counters import Counters, TimingWindow
+from pm5dyn_ros.pipeline.gaps import StampGaps
 from pm5dyn_ros.pipeline.pairing import ACCEL, POSE, Sample, StampSynchronizer, TWIST
 from pm5dyn_ros.pipeline.rules import (
     checked_pose, checked_vectors, frame_error, MessageError, Rejection, SAMPLE_FIELDS,
@@ -65,6 +68,8 @@ class DynamicsProcessor:
         self._sync = StampSynchronizer(seconds_to_ns(config.sync_tolerance),
                                        config.queue_size, self.counters)
         self.wrenches = WrenchTracker(seconds_to_ns(config.wrench_timeout))
+        self._gaps = {topic: StampGaps() for topic in PART_TOPICS.values()}
+        self._gaps[DESIRED_TRAJECTORY] = StampGaps()
         self._checks: Dict[str, Callable[[Tuple[float, ...]], Tuple[float, ...]]] = {
             POSE: lambda v: checked_pose(v, self._config.quaternion_tolerance),
             TWIST: lambda v: checked_vectors(v, f'{DESIRED_TWIST}.twist', _TWIST_PARTS),
@@ -155,6 +160,12 @@ class DynamicsProcessor:
         See ``trajectory.process_trajectory`` for the rules.
         """
         start = time.perf_counter_ns()
+        if len(trajectory):
+            missing = self._gaps[DESIRED_TRAJECTORY].observe_times(
+                (trajectory.time_from_start_ns[[0, 1, -1] if len(trajectory) > 1 else [0]]
+                 + trajectory.stamp_ns).tolist())
+            if missing:
+                self.counters.count(self.counters.messages_missing, DESIRED_TRAJECTORY, missing)
         outcome = process_trajectory(self._model, self._config, self.counters,
                                      self.wrenches, trajectory)
         if outcome.published:
@@ -193,6 +204,10 @@ class DynamicsProcessor:
             item: Any = self._checks[kind](part.values)
         except MessageError as exc:
             item = exc
+        topic = PART_TOPICS[kind]
+        missing = self._gaps[topic].observe(part.stamp_ns)
+        if missing:
+            self.counters.count(self.counters.messages_missing, topic, missing)
         return self._sync.add(kind, part.stamp_ns, (part.frame_id, item))
 
     def process(self, sample: Sample) -> SampleOutcome:
