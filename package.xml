@@ -30,15 +30,17 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
-  <!-- The offline tools also need rosbags, which has no rosdep key:
-       pip install rosbags (setup.py's install_requires; README). -->
+  <!-- The identification (pm5dyn_ros/ident). -->
+  <exec_depend>python3-scipy</exec_depend>
+  <!-- The offline tools' bag I/O: a pip rosdep key. On a system Python with PEP 668
+       rosdep's pip install needs a venv that sees the system site packages (README). -->
+  <exec_depend>python3-rosbags-pip</exec_depend>
 
   <test_depend>ament_copyright</test_depend>
   <test_depend>ament_flake8</test_depend>
   <test_depend>ament_pep257</test_depend>
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>
-  <test_depend>python3-scipy</test_depend>
   <test_depend>pinocchio</test_depend>
   <test_depend>launch_testing</test_depend>
 

@@ -46,7 +46,7 @@ setup(
         (os.path.join('share', package_name, 'config'), glob('config/*.yaml')),
         (os.path.join('share', package_name, 'launch'), glob('launch/*.launch.py')),
     ],
-    install_requires=['setuptools', 'numpy', 'PyYAML', 'rosbags>=0.10', 'matplotlib'],
+    install_requires=['setuptools', 'numpy', 'PyYAML', 'rosbags>=0.10', 'matplotlib', 'scipy'],
     zip_safe=False,
     maintainer='pm5dyn_ros maintainers',
     maintainer_email='maintainers@pm5dyn-ros.invalid',

@@ -13,7 +13,10 @@
 # limitations under the License.
 """Every user-error path of the offline commands: message, exit code, no traceback."""
 
+import os
 from pathlib import Path
+import subprocess
+import sys
 
 from offline_helpers import run_module
 from pm5dyn_ros.offline.bagio import BagWriter, Storage
@@ -163,3 +166,23 @@ def test_paper_errors(tmp_path: Path) -> None:
 def test_plot_to_unwritable_place(good_bag: Path) -> None:
     check(run_module('replay', good_bag, '--no-bag', '--plot', '/proc/x/y.png'),
           ExitCode.OUTPUT, 'y.png')
+
+
+def test_missing_rosbags_is_one_line_with_the_fix(tmp_path: Path) -> None:
+    """Without rosbags the offline tools say in one line what to install and how."""
+    blocker = tmp_path / 'sitecustomize.py'
+    blocker.write_text('import sys\nsys.modules["rosbags"] = None  # as if not installed\n')
+    path = os.environ.get('PYTHONPATH', '')
+    env = dict(os.environ, PYTHONPATH=f'{tmp_path}{os.pathsep}{path}')
+    for tool, args in (('replay', [tmp_path / 'in']),
+                       ('trajectory', [tmp_path / 'b', '--case', 'a'])):
+        r = subprocess.run([sys.executable, '-m', f'pm5dyn_ros.offline.cli.{tool}',
+                            *map(str, args)], capture_output=True, text=True, timeout=120,
+                           env=env)
+        lines = [line for line in r.stderr.splitlines() if line.strip()]
+        assert r.returncode == ExitCode.DEPENDENCY, r.stderr
+        assert len(lines) == 1 and 'pip install rosbags' in lines[0], lines
+        assert 'Traceback' not in r.stderr
+    node = subprocess.run([sys.executable, '-c', 'import pm5dyn_ros.pipeline.wire'],
+                          capture_output=True, text=True, timeout=60, env=env)
+    assert node.returncode == 0, node.stderr  # the node's path needs no rosbags

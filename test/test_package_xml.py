@@ -33,7 +33,7 @@ ROSDEP = {
     'matplotlib': 'python3-matplotlib', 'pytest': 'python3-pytest',
     'hypothesis': 'python3-hypothesis', 'scipy': 'python3-scipy', 'pinocchio': 'pinocchio',
     'flake8': None, 'pydocstyle': None,  # fallbacks of the ament linters
-    'rosbags': None,  # no rosdep key: pip install rosbags (README, setup.py)
+    'rosbags': 'python3-rosbags-pip',  # a pip key of rosdistro's python.yaml
 }
 LOCAL = {'pm5dyn_ros', 'reference_dynamics', 'conftest', 'offline_helpers'}
 

@@ -77,7 +77,8 @@ TASK_WIDTH = 17
 
 
 def _import_kernel() -> ModuleType:
-    """Import the extension from this package, else from another copy on ``sys.path``.
+    """
+    Import the extension from this package, else from another copy on ``sys.path``.
 
     ``colcon test`` imports the package from its source tree, while ``colcon build``
     compiled the extension into the install space; loading that one means the tests

@@ -24,17 +24,20 @@ from __future__ import annotations
 from contextlib import suppress
 from dataclasses import dataclass
 import enum
+import functools
 from pathlib import Path
 import shutil
 from types import TracebackType
-from typing import Any, Dict, Iterable, Iterator, List, Mapping, Optional, Type
+from typing import (
+    Any, Dict, Iterable, Iterator, List, Mapping, Optional, Type, TYPE_CHECKING,
+)
 
 from pm5dyn_ros.core.errors import Pm5dynError
-from rosbags.interfaces import Connection
-from rosbags.rosbag2 import Reader, ReaderError, StoragePlugin, Writer, WriterError
-from rosbags.rosbag2.storage_mcap import McapReader
-from rosbags.typesys import get_typestore, Stores
-from rosbags.typesys.store import Typestore
+from pm5dyn_ros.offline.rosbags_api import rosbags
+
+if TYPE_CHECKING:  # pragma: no cover
+    from rosbags.interfaces import Connection
+    from rosbags.typesys.store import Typestore
 
 #: rosbag2 metadata version written (the one ROS 2 Jazzy writes).
 BAG_VERSION = 9
@@ -98,9 +101,10 @@ class OutputExistsError(BagError):
     """An output path exists and overwriting was not allowed (or is unsafe)."""
 
 
-def jazzy_typestore() -> Typestore:
+def jazzy_typestore() -> 'Typestore':
     """Return a fresh ROS 2 Jazzy typestore (message classes and CDR codecs)."""
-    return get_typestore(Stores.ROS2_JAZZY)
+    rb = rosbags()
+    return rb.get_typestore(rb.Stores.ROS2_JAZZY)
 
 
 def prepare_output(path: Path, force: bool) -> None:
@@ -132,25 +136,32 @@ class BagMessage:
     msg: Any
 
 
-class _SalvageMcapReader(McapReader):
+@functools.lru_cache(maxsize=None)
+def _salvage_reader() -> type:
     """
-    An mcap reader for files cut off before their footer (a recorder that crashed).
+    Return the class of an mcap reader for files cut off before their footer.
 
-    It scans the records from the start; the scan stops with ``ReaderError`` at the cut.
+    A recorder that crashed leaves such a file; the reader scans the records from the
+    start, and the scan stops with ``ReaderError`` at the cut.
     """
+    rb = rosbags()
 
-    def _open(self) -> None:
-        assert self.bio
-        if self.bio.read(8) != b'\x89MCAP0\r\n':
-            raise ReaderError('File magic is invalid.')
-        self.data_start = 8
-        self.data_end = self.bio.seek(0, 2)
-        with suppress(ReaderError, ValueError, TypeError, IndexError, EOFError):
-            self.meta_scan()  # fills schemas/channels/connections up to the cut
+    class SalvageMcapReader(rb.McapReader):  # type: ignore[misc, name-defined]
 
-    def messages(self, connections: Any, start: Optional[int] = None,
-                 stop: Optional[int] = None) -> Iterator[Any]:
-        return self.messages_scan(connections, start, stop)
+        def _open(self) -> None:
+            assert self.bio
+            if self.bio.read(8) != b'\x89MCAP0\r\n':
+                raise rb.ReaderError('File magic is invalid.')
+            self.data_start = 8
+            self.data_end = self.bio.seek(0, 2)
+            with suppress(rb.ReaderError, ValueError, TypeError, IndexError, EOFError):
+                self.meta_scan()  # fills schemas/channels/connections up to the cut
+
+        def messages(self, connections: Any, start: Optional[int] = None,
+                     stop: Optional[int] = None) -> Iterator[Any]:
+            return self.messages_scan(connections, start, stop)
+
+    return SalvageMcapReader
 
 
 class BagReader:
@@ -161,7 +172,7 @@ class BagReader:
     cut off by a crash is read up to the cut, then ``CorruptBagError`` is raised.
     """
 
-    def __init__(self, path: Path, typestore: Optional[Typestore] = None) -> None:
+    def __init__(self, path: Path, typestore: Optional['Typestore'] = None) -> None:
         """Prepare to read ``path`` (opened by ``open`` or ``with``)."""
         self.path = Path(path)
         self.typestore = typestore or jazzy_typestore()
@@ -183,13 +194,13 @@ class BagReader:
         if not self.path.exists():
             raise NotABagError(f'{str(self.path)!r} does not exist')
         try:
-            reader = Reader(self.path)
-        except (ReaderError, FileNotFoundError) as exc:
+            reader = rosbags().Reader(self.path)
+        except (rosbags().ReaderError, FileNotFoundError) as exc:
             raise NotABagError(f'{str(self.path)!r} is not a rosbag2 bag ({_reason(exc)}); '
                                'expected a folder with metadata.yaml, or a .mcap/.db3 file')
         try:
             reader.open()
-        except (ReaderError, OSError, ValueError, KeyError) as exc:
+        except (rosbags().ReaderError, OSError, ValueError, KeyError) as exc:
             mcap = self._mcap_file()
             if mcap is None or not self._salvage(mcap):
                 raise CorruptBagError(self.path, _reason(exc))
@@ -252,7 +263,7 @@ class BagReader:
             raise CorruptBagError(self.path, 'the file ends without its mcap footer',
                                   count, last)
 
-    def _connections(self) -> List[Connection]:
+    def _connections(self) -> List['Connection']:
         if self._reader is None:
             raise BagError('bag is not open')
         return list(self._reader.connections)
@@ -264,10 +275,10 @@ class BagReader:
         return files[0] if len(files) == 1 else None
 
     def _salvage(self, mcap: Path) -> bool:
-        reader = _SalvageMcapReader(mcap)
+        reader = _salvage_reader()(mcap)
         try:
             reader.open()
-        except (ReaderError, OSError):
+        except (rosbags().ReaderError, OSError):
             return False
         if not reader.connections:
             reader.close()
@@ -285,21 +296,22 @@ class BagWriter:
     """
 
     def __init__(self, path: Path, storage: Storage = Storage.MCAP,
-                 typestore: Optional[Typestore] = None, force: bool = False) -> None:
+                 typestore: Optional['Typestore'] = None, force: bool = False) -> None:
         """Prepare a new bag at ``path``; an existing one is replaced only when ``force``."""
         self.path = Path(path)
         self.typestore = typestore or jazzy_typestore()
         prepare_output(self.path, force)
-        plugin = StoragePlugin.MCAP if storage is Storage.MCAP else StoragePlugin.SQLITE3
-        self._writer = Writer(self.path, version=BAG_VERSION, storage_plugin=plugin)
-        self._connections: Dict[str, Connection] = {}
+        rb = rosbags()
+        plugin = rb.StoragePlugin.MCAP if storage is Storage.MCAP else rb.StoragePlugin.SQLITE3
+        self._writer = rb.Writer(self.path, version=BAG_VERSION, storage_plugin=plugin)
+        self._connections: Dict[str, 'Connection'] = {}
         self.count = 0
 
     def __enter__(self) -> 'BagWriter':
         """Create the bag."""
         try:
             self._writer.open()
-        except (WriterError, OSError) as exc:
+        except (rosbags().WriterError, OSError) as exc:
             raise OutputExistsError(f'cannot create bag {str(self.path)!r}: {_reason(exc)}')
         return self
 

@@ -11,7 +11,8 @@
 # WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
 # See the License for the specific language governing permissions and
 # limitations under the License.
-"""Input messages that never arrived, inferred from gaps in a fixed-rate stream's stamps.
+"""
+Input messages that never arrived, inferred from gaps in a fixed-rate stream's stamps.
 
 DDS drops a message silently when a keep-last history overwrites it before the node
 takes it (a burst, a slow callback): Cyclone DDS raises no ``message_lost`` event for
@@ -23,23 +24,40 @@ is not close to a whole multiple of it (an irregular stream) is not counted.
 
 from __future__ import annotations
 
-from collections import deque
-from typing import Deque, Optional, Sequence
+from typing import Optional, Sequence
 
 #: How close (in periods) a gap must be to a whole number of periods to count.
 WHOLE_TOLERANCE = 0.1
-#: Intervals kept for the period (the shortest of them).
+#: Intervals per block of the period's minimum.
 WINDOW = 256
 
 
 class StampGaps:
-    """Count the messages missing from one stream of increasing stamps."""
+    """
+    Count the messages missing from one stream of increasing stamps.
+
+    The period is the shortest interval of the current and the previous block of
+    ``WINDOW`` intervals: O(1) per stamp, and it follows a change of rate within two
+    blocks.
+    """
 
     def __init__(self) -> None:
         """Start with no stamp seen."""
         self._last: Optional[int] = None
-        self._intervals: Deque[int] = deque(maxlen=WINDOW)
+        self._block_min = self._previous_min = 0  # 0: none yet
+        self._block_count = 0
         self.missing = 0
+
+    def _period(self) -> int:
+        mins = [m for m in (self._block_min, self._previous_min) if m]
+        return min(mins) if mins else 0
+
+    def _add_interval(self, interval: int) -> None:
+        if not self._block_min or interval < self._block_min:
+            self._block_min = interval
+        self._block_count += 1
+        if self._block_count == WINDOW:
+            self._previous_min, self._block_min, self._block_count = self._block_min, 0, 0
 
     def observe(self, stamp_ns: int) -> int:
         """Take the next stamp; return how many messages are missing before it."""
@@ -47,9 +65,8 @@ class StampGaps:
         if last is None or stamp_ns <= last:
             return 0
         interval = stamp_ns - last
-        intervals = self._intervals
-        period = min(intervals) if intervals else 0
-        intervals.append(interval)
+        period = self._period()
+        self._add_interval(interval)
         if not period or interval < 1.5 * period:
             return 0
         ratio = interval / period
@@ -60,13 +77,14 @@ class StampGaps:
         return whole - 1
 
     def observe_times(self, times_ns: Sequence[int]) -> int:
-        """Take a message's first, second (if any) and last point times; return the missing.
+        """
+        Take a message's first, second (if any) and last point times; return the missing.
 
         Consecutive points give the period; only the interval from the previous
         message's last point to this one's first can hold a gap.
         """
         if len(times_ns) > 1 and times_ns[1] > times_ns[0]:
-            self._intervals.append(int(times_ns[1]) - int(times_ns[0]))
+            self._add_interval(int(times_ns[1]) - int(times_ns[0]))
         missing = self.observe(int(times_ns[0]))
         self._last = int(times_ns[-1])
         return missing

@@ -30,6 +30,7 @@ from pm5dyn_ros.offline.bagio import NotABagError, OutputExistsError
 from pm5dyn_ros.offline.bagtopics import RemapError
 from pm5dyn_ros.offline.input_bag import TrajectoryError
 from pm5dyn_ros.offline.plots import PlotError
+from pm5dyn_ros.offline.rosbags_api import MissingDependencyError
 
 
 class ExitCode(enum.IntEnum):
@@ -41,11 +42,14 @@ class ExitCode(enum.IntEnum):
     CORRUPT = 4          # input bag damaged; what was computed before the damage is kept
     OUTPUT = 5           # output exists (no --force) or cannot be written
     PARAMETERS = 6       # the --params file is unreadable or describes an invalid model
+    DEPENDENCY = 7       # a Python package the tool needs (rosbags) is not installed
     INTERRUPTED = 130    # Ctrl-C
 
 
 def exit_code(exc: BaseException) -> ExitCode:
     """Return the exit code for an error raised by the offline tools."""
+    if isinstance(exc, MissingDependencyError):
+        return ExitCode.DEPENDENCY
     if isinstance(exc, CorruptBagError):
         return ExitCode.CORRUPT
     if isinstance(exc, (NotABagError, MissingTopicError, MessageTypeError)):
