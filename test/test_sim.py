@@ -77,7 +77,7 @@ def test_simulate_rejects_bad_settings(model: Model) -> None:
 # --------------------------------------------------------------------------------------
 # (a) Energy
 # --------------------------------------------------------------------------------------
-def test_free_fall_conserves_energy_rk4_order_4(model: Model, record_property) -> None:
+def test_free_fall_conserves_energy_rk4_order_4(model: Model) -> None:
     """
     Gravity, no friction, f = 0, from rest: E_kin + V is constant; RK4 drift ~ dt^4.
 
@@ -99,7 +99,7 @@ def test_free_fall_conserves_energy_rk4_order_4(model: Model, record_property) -
     assert drifts[1e-3] < 1e-10                          # J, of ~2000 J
 
 
-def test_free_fall_semi_implicit_euler_first_order(model: Model, record_property) -> None:
+def test_free_fall_semi_implicit_euler_first_order(model: Model) -> None:
     """The semi-implicit Euler's energy error is first order: it halves with dt."""
     drifts = {}
     for dt in (4e-3, 2e-3, 1e-3):
@@ -112,7 +112,7 @@ def test_free_fall_semi_implicit_euler_first_order(model: Model, record_property
     assert drifts[2e-3] / drifts[1e-3] == pytest.approx(2.0, rel=0.1)
 
 
-def test_conservative_leg_forces_conserve_energy(model: Model, record_property) -> None:
+def test_conservative_leg_forces_conserve_energy(model: Model) -> None:
     """
     Leg forces f0 - K (l - l0) conserve T + V + 1/2 sum K (l - l0)^2 - f0 . l.
 
