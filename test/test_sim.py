@@ -92,7 +92,7 @@ def test_free_fall_conserves_energy_rk4_order_4(model: Model) -> None:
         e = np.array([_energy(model, x, v) for x, v in zip(tr.x, tr.xd)])
         drifts[dt] = float(np.abs(e - e[0]).max())
         assert kinetic_energy(model, tr.x[-1], tr.xd[-1]) > 50.0  # it really moved
-    record_property('rk4_energy_drift_J', drifts)
+    print('rk4_energy_drift_J', drifts)  # the reported figures (pytest -s)
     values = [drifts[dt] for dt in sorted(drifts, reverse=True)]
     ratios = np.array(values[:-1]) / np.array(values[1:])
     assert np.all(ratios > 12.0), (drifts, ratios)       # 2^4 = 16 per halving
@@ -107,7 +107,7 @@ def test_free_fall_semi_implicit_euler_first_order(model: Model) -> None:
                       method='semi_implicit_euler')
         e = np.array([_energy(model, x, v) for x, v in zip(tr.x, tr.xd)])
         drifts[dt] = float(np.abs(e - e[0]).max())
-    record_property('semi_implicit_euler_energy_drift_J', drifts)
+    print('semi_implicit_euler_energy_drift_J', drifts)  # the reported figures (pytest -s)
     assert drifts[4e-3] / drifts[2e-3] == pytest.approx(2.0, rel=0.1)
     assert drifts[2e-3] / drifts[1e-3] == pytest.approx(2.0, rel=0.1)
 
@@ -142,7 +142,7 @@ def test_conservative_leg_forces_conserve_energy(model: Model) -> None:
         swing = np.ptp([kinetic_energy(model, x, v) for x, v in zip(tr.x, tr.xd)])
         assert swing > 10.0
         drifts[dt] = float(np.abs(e - e[0]).max())
-    record_property('rk4_spring_energy_drift_J', drifts)
+    print('rk4_spring_energy_drift_J', drifts)  # the reported figures (pytest -s)
     assert drifts[1e-3] < 1e-5 * swing
     assert drifts[2e-3] / drifts[1e-3] > 16.0
 
