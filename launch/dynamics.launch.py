@@ -41,11 +41,14 @@ def generate_launch_description() -> LaunchDescription:
                                           '/<controller>/commands'),
         DeclareLaunchArgument('log_level', default_value='info',
                               description='log level of the node'),
+        DeclareLaunchArgument('use_sim_time', default_value='false',
+                              description='true: run on /clock (e.g. the digital twin)'),
     ]
     node = Node(
         package='pm5dyn_ros', executable='dynamics_node', name='dynamics_node',
         namespace=LaunchConfiguration('namespace'), output='screen',
-        parameters=[LaunchConfiguration('params_file')],
+        parameters=[LaunchConfiguration('params_file'),
+                    {'use_sim_time': LaunchConfiguration('use_sim_time')}],
         remappings=[('feedforward/forces', LaunchConfiguration('forces_topic'))],
         arguments=['--ros-args', '--log-level', LaunchConfiguration('log_level')])
     return LaunchDescription(args + [node])

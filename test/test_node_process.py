@@ -21,7 +21,6 @@ index entry: ``colcon build`` and a sourced workspace) is missing. DDS stays on 
 
 import os
 from pathlib import Path
-import signal
 import subprocess
 import time
 
@@ -34,6 +33,7 @@ packages = pytest.importorskip('ament_index_python.packages')
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402, I100
 from geometry_msgs.msg import PoseStamped  # noqa: E402
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
+from ros_processes import ctrl_c, start  # noqa: E402
 
 try:
     packages.get_package_prefix('pm5dyn_ros')
@@ -41,29 +41,12 @@ except packages.PackageNotFoundError:
     pytest.skip('pm5dyn_ros is not installed in a sourced workspace', allow_module_level=True)
 
 
-def _start(*cmd: str) -> subprocess.Popen:
-    return subprocess.Popen(['ros2', *cmd], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                            text=True, start_new_session=True)
-
-
-def _ctrl_c(proc: subprocess.Popen, timeout: float = 20.0) -> str:
-    """Send SIGINT to the process group, as Ctrl-C does; return the output."""
-    os.killpg(proc.pid, signal.SIGINT)
-    try:
-        out, _ = proc.communicate(timeout=timeout)
-    except subprocess.TimeoutExpired:
-        os.killpg(proc.pid, signal.SIGKILL)
-        out, _ = proc.communicate()
-        pytest.fail(f'no exit {timeout} s after SIGINT:\n{out}')
-    return out
-
-
 @pytest.mark.parametrize('run', range(2))
 def test_ctrl_c_under_load_exits_cleanly(run: int) -> None:
     """The demo at 500 Hz, Ctrl-C: both processes finish cleanly, no traceback, exit 0."""
-    proc = _start('launch', 'pm5dyn_ros', 'demo.launch.py', 'rate:=500.0')
+    proc = start('launch', 'pm5dyn_ros', 'demo.launch.py', 'rate:=500.0')
     time.sleep(6.0 + run)  # under load, at a different phase of the executor each run
-    out = _ctrl_c(proc)
+    out = ctrl_c(proc)
     assert proc.returncode == 0, out
     assert 'Traceback' not in out, out
     assert out.count('process has finished cleanly') == 2, out
@@ -91,8 +74,8 @@ def test_bad_parameters_file_ends_in_one_line(tmp_path: Path, key: str, value: s
 
 def test_burst_into_a_depth_1_subscription_shows_missing_inputs() -> None:
     """5000 poses at once into qos_depth 1: most never reach the node; /diagnostics says so."""
-    node = _start('run', 'pm5dyn_ros', 'dynamics_node', '--ros-args', '-p', 'qos_depth:=1',
-                  '-p', 'diagnostics_period:=0.5')
+    node = start('run', 'pm5dyn_ros', 'dynamics_node', '--ros-args', '-p', 'qos_depth:=1',
+                 '-p', 'diagnostics_period:=0.5')
     rclpy.init()
     client = rclpy.create_node('pm5dyn_burst')
     try:
@@ -122,5 +105,5 @@ def test_burst_into_a_depth_1_subscription_shows_missing_inputs() -> None:
     finally:
         client.destroy_node()
         rclpy.try_shutdown()
-        out = _ctrl_c(node)
+        out = ctrl_c(node)
     assert node.returncode == 0, out

@@ -26,6 +26,7 @@ ROSDEP = {
     'builtin_interfaces': 'builtin_interfaces', 'std_msgs': 'std_msgs',
     'geometry_msgs': 'geometry_msgs', 'sensor_msgs': 'sensor_msgs',
     'diagnostic_msgs': 'diagnostic_msgs', 'trajectory_msgs': 'trajectory_msgs',
+    'rosgraph_msgs': 'rosgraph_msgs',
     'launch': 'launch', 'launch_ros': 'launch_ros', 'ament_index_python': 'ament_index_python',
     'launch_testing': 'launch_testing', 'launch_testing_ros': 'launch_testing_ros',
     'ament_copyright': 'ament_copyright', 'ament_flake8': 'ament_flake8',
@@ -35,7 +36,7 @@ ROSDEP = {
     'flake8': None, 'pydocstyle': None,  # fallbacks of the ament linters
     'rosbags': 'python3-rosbags-pip',  # a pip key of rosdistro's python.yaml
 }
-LOCAL = {'pm5dyn_ros', 'reference_dynamics', 'conftest', 'offline_helpers'}
+LOCAL = {'pm5dyn_ros', 'reference_dynamics', 'conftest', 'offline_helpers', 'ros_processes'}
 
 
 def _imports(folder: str) -> set:

@@ -22,8 +22,9 @@ trajectory_msgs/MultiDOFJointTrajectory on ``desired_trajectory`` (joint
 time_from_start = j / rate; the timer runs at rate / chunk_size. For load cases b and c
 the constant external wrench in the platform frame goes on ``external_wrench`` with the
 (first) sample's stamp. Sample k is stamped start + k / rate (start = the node clock at
-start-up), so the stamps are exactly periodic even when the timer jitters; t = k / rate
-runs on past one revolution (the circle repeats every pi s). The messages are published
+the first tick, so on simulation time sample k carries the time it is published at), so
+the stamps are exactly periodic even when the timer jitters; t = k / rate runs on past
+one revolution (the circle repeats every pi s). The messages are published
 as serialized bytes (``codec.cdr``).
 
 Run: ``ros2 run pm5dyn_ros trajectory_publisher --ros-args -p load_case:=b -p rate:=1000.0``.
@@ -95,7 +96,7 @@ class TrajectoryPublisher(Node):
                          history=HistoryPolicy.KEEP_LAST)
         self._pub = {name: self.create_publisher(message_class(name), name, qos)
                      for name in topics.INPUTS + (topics.DESIRED_TRAJECTORY,)}
-        self._start_ns = self.get_clock().now().nanoseconds
+        self._start_ns = -1  # set at the first tick
         self._k = 0
         self._timer = self.create_timer(self._chunk / self._rate, self._tick)
         self.get_logger().info(
@@ -113,6 +114,8 @@ class TrajectoryPublisher(Node):
         if n <= 0:
             self._timer.cancel()
             return
+        if self._start_ns < 0:
+            self._start_ns = self.get_clock().now().nanoseconds
         k = self._k + np.arange(n)
         stamps = self._start_ns + np.round(k / self._rate * NS_PER_S).astype(np.int64)
         rows = platform_rows_from_task(self._model, *paper.circle_trajectory(k / self._rate))

@@ -365,6 +365,7 @@ def plot_tracking(path: Path, runs: List[Run]) -> None:
         ax.set_xlabel('time t (s)')
     fig.suptitle('Closed-loop tracking of the circle: joint PD, with and without '
                  'inverse-dynamics feedforward')
-    fig.subplots_adjust(left=0.09, right=0.78, top=0.93, bottom=0.07, hspace=0.12,
-                        wspace=0.28)
+    height = fig.get_figheight()  # margins in inches, so one case has room for the labels
+    fig.subplots_adjust(left=0.09, right=0.78, top=1.0 - 0.45 / height, bottom=0.55 / height,
+                        hspace=0.12, wspace=0.28)
     fig.savefig(str(path), format='png', metadata={'Software': None})
