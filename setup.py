@@ -60,6 +60,7 @@ setup(
             'pm5dyn-paper = pm5dyn_ros.offline.cli.paper:entry',
             'dynamics_node = pm5dyn_ros.node.dynamics_node:main',
             'pm5dyn-closedloop = pm5dyn_ros.offline.cli.closedloop:entry',
+            'pm5dyn-identify = pm5dyn_ros.offline.cli.identify:entry',
             'pd_node = pm5dyn_ros.node.pd_node:main',
             'trajectory_publisher = pm5dyn_ros.node.trajectory_publisher:main',
             'twin_node = pm5dyn_ros.node.twin_node:main',

@@ -34,6 +34,13 @@ def model() -> Model:
 
 
 @pytest.fixture(scope='session')
+def excitation(model: Model):
+    """Return the designed excitation for identification (default settings, seed 0; ~10 s)."""
+    from pm5dyn_ros.ident import design_excitation
+    return design_excitation(model, seed=0)
+
+
+@pytest.fixture(scope='session')
 def ref_model() -> dict:
     """Return the independent reference's model, read from config/pm5dyn.yaml."""
     return reference_dynamics.load_reference_model(CONFIG)

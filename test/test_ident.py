@@ -103,12 +103,6 @@ def true_model() -> Model:
 
 
 @pytest.fixture(scope='module')
-def excitation(model: Model) -> ExcitationTrajectory:
-    """Return the designed excitation trajectory (default settings, seed 0)."""
-    return design_excitation(model, seed=0)
-
-
-@pytest.fixture(scope='module')
 def synthetic(model: Model, true_model: Model,
               excitation: ExcitationTrajectory) -> Tuple[IdentificationResult, np.ndarray]:
     """Return the identification of noisy data of ``true_model`` and the noise levels."""

@@ -108,8 +108,7 @@ class OutputBuilder:
                                          [trajectory_time_from_start_ns]).joint_trajectory
         return SampleMessages(
             t.Float64MultiArray(layout=self._layout, data=fa(result.f)),
-            t.JointState(header=hdr, name=self.joint_names, position=fa(result.l),
-                         velocity=fa(result.ld), effort=fa(result.f)),
+            joint_state_message(t, hdr, self.joint_names, result.l, result.ld, result.f),
             t.Vector3Stamped(header=hdr, vector=t.Vector3(x=float(vec[0]), y=float(vec[1]),
                                                           z=float(vec[2]))),
             t.Float64(data=float(result.tau_c)), trajectory)
@@ -196,6 +195,14 @@ def task_messages(types: MessageTypes, model: Any, stamp_ns: int, frame_id: str,
     row = platform_rows_from_task(model, x, xd, xdd)[0]
     return motion_messages(types, stamp_ns, frame_id, row[POSITION], row[ORIENTATION],
                            row[VELOCITY], row[OMEGA], row[ACCELERATION], row[OMEGA_DOT])
+
+
+def joint_state_message(types: MessageTypes, hdr: Any, names: Sequence[str],
+                        position: Any, velocity: Any, effort: Any) -> Any:
+    """Return a JointState: positions (m), velocities (m/s), efforts (N) of ``names``."""
+    fa = types.float_array
+    return types.JointState(header=hdr, name=list(names), position=fa(position),
+                            velocity=fa(velocity), effort=fa(effort))
 
 
 def wrench_message(types: MessageTypes, stamp_ns: int, frame_id: str, force: Vec3,

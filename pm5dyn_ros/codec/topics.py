@@ -83,6 +83,13 @@ TOPICS: Dict[str, Topic] = {t.name: t for t in (
           'reason), compute time p50/p99, condition number, smallest stroke margin'),
 )}
 
+#: A topic of the offline tools beyond the node's: pm5dyn-identify's measured actuators.
+MEASURED_JOINT_STATE = 'measured_joint_state'
+TOOL_TOPICS: Dict[str, Topic] = {MEASURED_JOINT_STATE: Topic(
+    MEASURED_JOINT_STATE, 'sensor_msgs/msg/JointState', 'in (pm5dyn-identify)',
+    'measured actuator forces as effort (and lengths as position), by joint name',
+    'N (m)')}
+
 #: The three parts of a sample, then the optional wrench.
 MOTION_INPUTS: Tuple[str, ...] = (DESIRED_POSE, DESIRED_TWIST, DESIRED_ACCEL)
 INPUTS: Tuple[str, ...] = MOTION_INPUTS + (EXTERNAL_WRENCH,)

@@ -244,7 +244,7 @@ def excitation_check(w: np.ndarray, names: Sequence[str],
             IdentificationErrorCode.ILL_CONDITIONED,
             f'the data do not excite {len(listed)} of {len(names)} base parameters '
             f'(condition limit {max_condition:g}): ' + ', '.join(listed)
-            + '; use a richer trajectory (pm5dyn_ros.ident.design_excitation)',
+            + '; record a richer trajectory (pm5dyn-trajectory --excitation)',
             parameters=listed)
     sv = np.linalg.svd(r, compute_uv=False)  # those of wn (r is its QR factor)
     return float(sv[0] / sv[-1])

@@ -23,11 +23,12 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 from typing import Dict, Iterable
 
-from pm5dyn_ros.codec.topics import DIAGNOSTICS, TOPICS
+from pm5dyn_ros.codec.topics import DIAGNOSTICS, TOOL_TOPICS, TOPICS
 from pm5dyn_ros.core.errors import Pm5dynError
 
 #: node topic name -> message type (every topic a bag of the offline tools may hold).
-TOPIC_TYPES: Dict[str, str] = {name: topic.msgtype for name, topic in TOPICS.items()
+TOPIC_TYPES: Dict[str, str] = {name: topic.msgtype
+                               for name, topic in {**TOPICS, **TOOL_TOPICS}.items()
                                if name != DIAGNOSTICS}
 
 

@@ -12,7 +12,14 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 """
-The paper's circular trajectory and load case as a bag of the node's input topics.
+A trajectory and a load case as a bag of the node's input topics.
+
+The motion is the paper's circle, or any ``Motion`` (t -> x, xd, xdd), e.g. an
+identification excitation (``ident.ExcitationTrajectory.sample``). With ``measured``
+the bag also holds ``measured_joint_state`` per sample: the leg lengths, rates and the
+forces a given (true) model needs for the motion and the load, plus Gaussian noise of
+``noise`` N per leg: the recording of a machine that tracks perfectly, for trying
+``pm5dyn-identify`` without a machine.
 
 Mode ``topics``: each sample time t gets a WrenchStamped (the load case, in the platform
 frame), then the PoseStamped, TwistStamped and AccelStamped of the commanded platform
@@ -30,15 +37,17 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Optional
+from typing import Callable, Optional, Sequence, Tuple
 
 import numpy as np
 from pm5dyn_ros.codec import builders
 from pm5dyn_ros.codec.message_classes import MessageTypes
 from pm5dyn_ros.codec.stamps import seconds_to_ns
-from pm5dyn_ros.codec.topics import DESIRED_TRAJECTORY, EXTERNAL_WRENCH, INPUTS, MOTION_INPUTS
+from pm5dyn_ros.codec.topics import (
+    DESIRED_TRAJECTORY, EXTERNAL_WRENCH, INPUTS, MEASURED_JOINT_STATE, MOTION_INPUTS,
+)
 from pm5dyn_ros.codec.values import ACCELERATION, OMEGA, OMEGA_DOT, ORIENTATION, POSITION, VELOCITY
-from pm5dyn_ros.core import default_model, Model, Pm5dynError
+from pm5dyn_ros.core import default_model, inverse_dynamics_batch, Model, Pm5dynError, Status
 from pm5dyn_ros.core.kinematics import platform_rows_from_task
 from pm5dyn_ros.offline.bagio import BagWriter, Storage
 from pm5dyn_ros.offline.bagtopics import BagTopics
@@ -51,6 +60,18 @@ DEFAULT_START = 1.0
 CHUNK = 4096
 #: ``TrajectoryOptions.mode`` values: the three motion topics, or desired_trajectory.
 MODES = ('topics', 'trajectory')
+#: A motion: sample times t (N,) -> x, xd, xdd (N, 5).
+Motion = Callable[[np.ndarray], Tuple[np.ndarray, np.ndarray, np.ndarray]]
+
+
+@dataclass(frozen=True)
+class MeasuredForces:
+    """What ``measured_joint_state`` holds: ``model``'s forces plus noise (N, per leg)."""
+
+    model: Model
+    noise: float = 0.0
+    seed: int = 0
+    joint_names: Sequence[str] = PipelineConfig.joint_names
 
 
 @dataclass(frozen=True)
@@ -76,11 +97,15 @@ class TrajectoryError(Pm5dynError, ValueError):
 def write_trajectory_bag(path: Path, options: TrajectoryOptions,
                          topics: Optional[BagTopics] = None, model: Optional[Model] = None,
                          force: bool = False,
-                         progress: Optional[Callable[[int, int], None]] = None) -> int:
+                         progress: Optional[Callable[[int, int], None]] = None,
+                         motion: Motion = circle_trajectory,
+                         measured: Optional[MeasuredForces] = None) -> int:
     """
-    Write the paper trajectory bag at ``path``; return the number of samples.
+    Write the trajectory bag at ``path``; return the number of samples.
 
-    ``progress(done, total)`` is called after each chunk of samples.
+    ``motion`` gives the task states (default: the paper's circle); ``measured`` adds
+    ``measured_joint_state`` (module docstring). ``progress(done, total)`` is called
+    after each chunk of samples.
     """
     if options.case not in LOAD_CASES:
         raise TrajectoryError(f'unknown load case {options.case!r}; choose from '
@@ -99,21 +124,29 @@ def write_trajectory_bag(path: Path, options: TrajectoryOptions,
     if options.mode == 'topics' and options.chunk != 1:
         raise TrajectoryError(f'chunk ({options.chunk}) needs mode trajectory: the three '
                               'topics carry one sample per message')
+    if measured is not None and not (np.isfinite(measured.noise) and measured.noise >= 0.0):
+        raise TrajectoryError(f'noise must be a finite force >= 0 N, got {measured.noise}')
     topics = topics or BagTopics()
     model = model or default_model()
     start_ns = seconds_to_ns(options.start)
     with BagWriter(path, options.storage, force=force) as bag:
         types = MessageTypes.from_rosbags(bag.typestore)
         names = INPUTS if options.mode == 'topics' else (EXTERNAL_WRENCH, DESIRED_TRAJECTORY)
+        if measured is not None:
+            names = names + (MEASURED_JOINT_STATE,)
         for name, msgtype in topics.types(names).items():
             bag.add_topic(name, msgtype)
         write = _write_topics if options.mode == 'topics' else _write_trajectory
         step = CHUNK if options.mode == 'topics' else options.chunk * max(
             1, CHUNK // options.chunk)
+        noise = None if measured is None else np.random.default_rng(measured.seed)
         for first in range(0, times.size, step):
             t = times[first:first + step]
-            write(bag, types, model, topics, options, start_ns + np.array(
-                [seconds_to_ns(float(v)) for v in t], dtype=np.int64), t)
+            stamps = start_ns + np.array([seconds_to_ns(float(v)) for v in t], dtype=np.int64)
+            states = motion(t)
+            write(bag, types, model, topics, options, stamps, states)
+            if measured is not None:
+                _write_measured(bag, types, topics, options, measured, noise, stamps, states)
             if progress is not None:
                 progress(min(first + step, times.size), times.size)
     return int(times.size)
@@ -121,13 +154,13 @@ def write_trajectory_bag(path: Path, options: TrajectoryOptions,
 
 def _write_topics(bag: BagWriter, types: MessageTypes, model: Model,
                   topics: BagTopics, options: TrajectoryOptions, stamps: np.ndarray,
-                  t: np.ndarray) -> None:
-    """Write samples at times ``t`` (stamps ``stamps``) as wrench, pose, twist, accel."""
+                  states: Tuple[np.ndarray, np.ndarray, np.ndarray]) -> None:
+    """Write the samples' task states (stamps ``stamps``) as wrench, pose, twist, accel."""
     load = LOAD_CASES[options.case]
     wrench_topic = topics[EXTERNAL_WRENCH]
     motion_topics = [topics[n] for n in MOTION_INPUTS]
-    rows = platform_rows_from_task(model, *circle_trajectory(t))
-    for i in range(t.size):
+    rows = platform_rows_from_task(model, *states)
+    for i in range(stamps.size):
         stamp = int(stamps[i])
         r = rows[i]
         parts = builders.motion_messages(
@@ -142,11 +175,11 @@ def _write_topics(bag: BagWriter, types: MessageTypes, model: Model,
 
 def _write_trajectory(bag: BagWriter, types: MessageTypes, model: Model,
                       topics: BagTopics, options: TrajectoryOptions, stamps: np.ndarray,
-                      t: np.ndarray) -> None:
-    """Write samples at times ``t`` as desired_trajectory messages of ``chunk`` points."""
+                      states: Tuple[np.ndarray, np.ndarray, np.ndarray]) -> None:
+    """Write the samples as desired_trajectory messages of ``chunk`` points."""
     load = LOAD_CASES[options.case]
-    x, xd, xdd = circle_trajectory(t)
-    for first in range(0, t.size, options.chunk):
+    x, xd, xdd = states
+    for first in range(0, stamps.size, options.chunk):
         part = slice(first, first + options.chunk)
         stamp = int(stamps[first])
         bag.write(topics[EXTERNAL_WRENCH], stamp, builders.wrench_message(
@@ -154,3 +187,25 @@ def _write_trajectory(bag: BagWriter, types: MessageTypes, model: Model,
         bag.write(topics[DESIRED_TRAJECTORY], stamp, builders.task_trajectory_message(
             types, model, stamp, options.base_frame, options.platform_joint,
             stamps[part] - stamp, x[part], xd[part], xdd[part]))
+
+
+def _write_measured(bag: BagWriter, types: MessageTypes, topics: BagTopics,
+                    options: TrajectoryOptions, measured: MeasuredForces,
+                    rng: np.random.Generator, stamps: np.ndarray,
+                    states: Tuple[np.ndarray, np.ndarray, np.ndarray]) -> None:
+    """Write measured_joint_state: the true model's lengths, rates and noisy forces."""
+    load = LOAD_CASES[options.case]
+    n = stamps.size
+    res = inverse_dynamics_batch(measured.model, *states, np.tile(load.force, (n, 1)),
+                                 np.tile(load.moment, (n, 1)))
+    if not res.valid.all():
+        k = int(np.flatnonzero(~res.valid)[0])
+        raise TrajectoryError(f'the measured model cannot follow the motion at stamp '
+                              f'{stamps[k] * 1e-9:.6f} s ({Status(int(res.status[k]))!r})')
+    f = res.f + rng.normal(0.0, measured.noise, res.f.shape) if measured.noise else res.f
+    topic = topics[MEASURED_JOINT_STATE]
+    for i in range(n):
+        stamp = int(stamps[i])
+        bag.write(topic, stamp, builders.joint_state_message(
+            types, builders.header(types, stamp, options.base_frame), measured.joint_names,
+            res.l[i], res.ld[i], f[i]))

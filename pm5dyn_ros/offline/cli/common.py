@@ -25,6 +25,7 @@ import sys
 from typing import Callable, List, Optional, Sequence, TextIO
 
 from pm5dyn_ros.core import ModelError, Pm5dynError
+from pm5dyn_ros.ident.regressor import IdentificationError, IdentificationErrorCode
 from pm5dyn_ros.offline.bagio import CorruptBagError, MessageTypeError, MissingTopicError
 from pm5dyn_ros.offline.bagio import NotABagError, OutputExistsError
 from pm5dyn_ros.offline.bagtopics import RemapError
@@ -34,7 +35,7 @@ from pm5dyn_ros.offline.rosbags_api import MissingDependencyError
 
 
 class ExitCode(enum.IntEnum):
-    """Exit codes of pm5dyn-trajectory, pm5dyn-replay and pm5dyn-paper."""
+    """Exit codes of the offline commands (pm5dyn-trajectory, -replay, -paper, -identify)."""
 
     OK = 0
     USAGE = 2            # bad command line (argparse), bad option value or remap
@@ -43,11 +44,28 @@ class ExitCode(enum.IntEnum):
     OUTPUT = 5           # output exists (no --force) or cannot be written
     PARAMETERS = 6       # the --params file is unreadable or describes an invalid model
     DEPENDENCY = 7       # a Python package the tool needs (rosbags) is not installed
+    DATA = 8             # identification: NaN, samples the model cannot compute, too few
+    NOT_EXCITED = 9      # identification: the data do not excite some base parameters
+    FIT = 10             # identification: the consistent fit failed or gives no valid model
     INTERRUPTED = 130    # Ctrl-C
+
+
+#: The exit code of each identification failure (BAD_INPUT: the data's form, as INPUT).
+_IDENTIFICATION = {
+    IdentificationErrorCode.BAD_INPUT: ExitCode.INPUT,
+    IdentificationErrorCode.NAN_IN_DATA: ExitCode.DATA,
+    IdentificationErrorCode.INVALID_SAMPLES: ExitCode.DATA,
+    IdentificationErrorCode.TOO_FEW_SAMPLES: ExitCode.DATA,
+    IdentificationErrorCode.ILL_CONDITIONED: ExitCode.NOT_EXCITED,
+    IdentificationErrorCode.NOT_CONVERGED: ExitCode.FIT,
+    IdentificationErrorCode.INCONSISTENT_MODEL: ExitCode.FIT,
+}
 
 
 def exit_code(exc: BaseException) -> ExitCode:
     """Return the exit code for an error raised by the offline tools."""
+    if isinstance(exc, IdentificationError):
+        return _IDENTIFICATION[exc.code]
     if isinstance(exc, MissingDependencyError):
         return ExitCode.DEPENDENCY
     if isinstance(exc, CorruptBagError):
