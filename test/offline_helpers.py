@@ -11,7 +11,7 @@
 # WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
 # See the License for the specific language governing permissions and
 # limitations under the License.
-"""Helpers of the offline-tool tests: run a console module as a subprocess."""
+"""Helpers of the offline-tool tests: run a console module, check its failure."""
 
 from pathlib import Path
 import subprocess
@@ -26,3 +26,11 @@ def run_module(tool: str, *args: object) -> subprocess.CompletedProcess:
     cmd: List[str] = [sys.executable, '-m', f'pm5dyn_ros.offline.cli.{tool}',
                       *map(str, args)]
     return subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=300)
+
+
+def check(r: subprocess.CompletedProcess, code: int, *words: str) -> None:
+    """Assert exit ``code``, no traceback, and every one of ``words`` on stderr."""
+    assert r.returncode == code, (r.returncode, r.stdout, r.stderr)
+    assert 'Traceback' not in r.stderr
+    for w in words:
+        assert w in r.stderr, (w, r.stderr)

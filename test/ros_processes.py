@@ -11,13 +11,27 @@
 # WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
 # See the License for the specific language governing permissions and
 # limitations under the License.
-"""Helpers of the tests that run the installed executables: start, Ctrl-C."""
+"""
+Helpers of the tests that run the installed executables: start, Ctrl-C.
+
+Importing this module skips the importing test module where rclpy or the installed
+package (an ament index entry: ``colcon build`` and a sourced workspace) is missing, and
+keeps DDS on this host.
+"""
 
 import os
 import signal
 import subprocess
 
 import pytest
+
+os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+rclpy = pytest.importorskip('rclpy')
+packages = pytest.importorskip('ament_index_python.packages')
+try:
+    packages.get_package_prefix('pm5dyn_ros')
+except packages.PackageNotFoundError:
+    pytest.skip('pm5dyn_ros is not installed in a sourced workspace', allow_module_level=True)
 
 
 def start(*cmd: str) -> subprocess.Popen:

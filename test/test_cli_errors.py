@@ -18,7 +18,7 @@ from pathlib import Path
 import subprocess
 import sys
 
-from offline_helpers import run_module
+from offline_helpers import check, run_module
 from pm5dyn_ros.offline.bagio import BagWriter, Storage
 from pm5dyn_ros.offline.cli.common import ExitCode
 import pytest
@@ -30,13 +30,6 @@ def good_bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
     r = run_module('trajectory', bag, '--case', 'a', '--rate', 50)
     assert r.returncode == 0, r.stderr
     return bag
-
-
-def check(r, code: int, *words: str) -> None:
-    assert r.returncode == code, (r.returncode, r.stdout, r.stderr)
-    assert 'Traceback' not in r.stderr
-    for w in words:
-        assert w in r.stderr, (w, r.stderr)
 
 
 def test_replay_missing_path(tmp_path: Path) -> None:

@@ -27,7 +27,7 @@ from pathlib import Path
 from typing import Tuple
 
 import numpy as np
-from offline_helpers import run_module
+from offline_helpers import check, run_module
 from pm5dyn_ros.codec import builders
 from pm5dyn_ros.codec.message_classes import MessageTypes
 from pm5dyn_ros.codec.topics import MEASURED_JOINT_STATE, MOTION_INPUTS
@@ -141,13 +141,6 @@ def _joint_state_bag(path: Path, model: Model, effort, names=NAMES, count: int =
                 types, builders.header(types, stamp, 'base'), names, res.l[i], res.ld[i],
                 effort(i, res.f[i])))
     return path
-
-
-def check(r, code: int, *words: str) -> None:
-    assert r.returncode == code, (r.returncode, r.stdout, r.stderr)
-    assert 'Traceback' not in r.stderr
-    for w in words:
-        assert w in r.stderr, (w, r.stderr)
 
 
 def test_identify_errors_name_the_problem(tmp_path: Path, model: Model,

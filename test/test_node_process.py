@@ -19,26 +19,16 @@ them (the whole process group). Skips where rclpy or the installed package (an a
 index entry: ``colcon build`` and a sourced workspace) is missing. DDS stays on this host.
 """
 
-import os
 from pathlib import Path
 import subprocess
 import time
 
 import pytest
+from ros_processes import ctrl_c, rclpy, start  # first: it skips the module without ROS
 
-os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-rclpy = pytest.importorskip('rclpy')
-packages = pytest.importorskip('ament_index_python.packages')
-
-from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402, I100
-from geometry_msgs.msg import PoseStamped  # noqa: E402
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
-from ros_processes import ctrl_c, start  # noqa: E402
-
-try:
-    packages.get_package_prefix('pm5dyn_ros')
-except packages.PackageNotFoundError:
-    pytest.skip('pm5dyn_ros is not installed in a sourced workspace', allow_module_level=True)
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: I100
+from geometry_msgs.msg import PoseStamped  # noqa: I100
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 
 @pytest.mark.parametrize('run', range(2))

@@ -18,26 +18,15 @@ Real processes on simulation time; the probe node runs on /clock too. Skips wher
 or the installed package is missing. DDS stays on this host.
 """
 
-import os
 import time
 from typing import Dict, Tuple
 
 import numpy as np
-import pytest
+from ros_processes import ctrl_c, rclpy, start  # first: it skips the module without ROS
 
-os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-rclpy = pytest.importorskip('rclpy')
-packages = pytest.importorskip('ament_index_python.packages')
-
-from rclpy.parameter import Parameter  # noqa: E402, I100
-from ros_processes import ctrl_c, start  # noqa: E402
-from sensor_msgs.msg import JointState  # noqa: E402
-from std_msgs.msg import Float64MultiArray  # noqa: E402
-
-try:
-    packages.get_package_prefix('pm5dyn_ros')
-except packages.PackageNotFoundError:
-    pytest.skip('pm5dyn_ros is not installed in a sourced workspace', allow_module_level=True)
+from rclpy.parameter import Parameter  # noqa: I100
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
 
 #: Steps compared (simulation time 1.5 s at 1 kHz: past the start-from-rest transient).
 STEPS = 1500

@@ -72,6 +72,13 @@ MEANINGLESS = int(Status.INVALID_INPUT | Status.CONSTRAINT_UNSOLVABLE | Status.N
 _GEOMETRY_FIELDS = ('l', 'ld', 'ldd', 'stroke_margin', 'cond')
 
 
+def status_ok(status: Union[Status, int, np.ndarray]) -> Union[bool, np.ndarray]:
+    """Return True where a status (one, or an array of flags) is 0: the result is usable."""
+    if isinstance(status, np.ndarray):
+        return status == 0
+    return status == Status.OK
+
+
 @dataclass(slots=True)
 class DynamicsResult:
     """
@@ -102,9 +109,7 @@ class DynamicsResult:
     @property
     def valid(self) -> Union[bool, np.ndarray]:
         """Return True where the status is 0, i.e. the outputs are usable."""
-        if isinstance(self.status, np.ndarray):
-            return self.status == 0
-        return self.status == Status.OK
+        return status_ok(self.status)
 
     def raise_for_status(self, model: Optional[Model] = None) -> None:
         """Raise the typed error of the first invalid sample, if any."""

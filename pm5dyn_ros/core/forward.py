@@ -40,7 +40,7 @@ from typing import Optional, Sequence, Tuple, Union
 
 import numpy as np
 from pm5dyn_ros.core import kinematics as kin
-from pm5dyn_ros.core.dynamics import inverse_dynamics_batch, Status, WrenchFrame
+from pm5dyn_ros.core.dynamics import inverse_dynamics_batch, Status, status_ok, WrenchFrame
 from pm5dyn_ros.core.model import Model
 
 ArrayOrFloat = Union[np.ndarray, float]
@@ -141,9 +141,7 @@ class ForwardDynamicsResult:
     @property
     def valid(self) -> Union[bool, np.ndarray]:
         """Return True where the status is 0."""
-        if isinstance(self.status, np.ndarray):
-            return self.status == 0
-        return self.status == Status.OK
+        return status_ok(self.status)
 
 
 # --------------------------------------------------------------------------------------

@@ -20,9 +20,10 @@ stderr and returns the exit code of the error's kind.
 
 from __future__ import annotations
 
+import argparse
 import enum
 import sys
-from typing import Callable, List, Optional, Sequence, TextIO
+from typing import Any, Callable, List, Optional, Sequence, TextIO
 
 from pm5dyn_ros.core import ModelError, Pm5dynError
 from pm5dyn_ros.ident.regressor import IdentificationError, IdentificationErrorCode
@@ -32,6 +33,7 @@ from pm5dyn_ros.offline.bagtopics import RemapError
 from pm5dyn_ros.offline.input_bag import TrajectoryError
 from pm5dyn_ros.offline.plots import PlotError
 from pm5dyn_ros.offline.rosbags_api import MissingDependencyError
+from pm5dyn_ros.pipeline import ConfigError, PipelineConfig
 
 
 class ExitCode(enum.IntEnum):
@@ -79,6 +81,31 @@ def exit_code(exc: BaseException) -> ExitCode:
     if isinstance(exc, (RemapError, TrajectoryError)):
         return ExitCode.USAGE
     return ExitCode.INPUT
+
+
+def add_pairing_options(p: argparse.ArgumentParser, what: str) -> None:
+    """Add the node's frame, stamp-pairing and wrench options (``what`` is paired)."""
+    d = PipelineConfig()
+    p.add_argument('--base-frame', default=d.base_frame, help='base frame id (%(default)s)')
+    p.add_argument('--platform-frame', default=d.platform_frame,
+                   help='platform frame id (%(default)s)')
+    p.add_argument('--sync-tolerance', type=float, default=d.sync_tolerance, metavar='S',
+                   help=f'pairing tolerance of the stamps of {what} in s (%(default)g: exact)')
+    p.add_argument('--wrench-timeout', type=float, default=d.wrench_timeout, metavar='S',
+                   help='age in s after which a wrench no longer applies (%(default)g)')
+
+
+def pairing_config(p: argparse.ArgumentParser, args: argparse.Namespace,
+                   **more: Any) -> PipelineConfig:
+    """Return the PipelineConfig of ``add_pairing_options`` (and ``more``), or exit 2."""
+    try:
+        return PipelineConfig().updated({
+            'base_frame': args.base_frame, 'platform_frame': args.platform_frame,
+            'sync_tolerance': args.sync_tolerance, 'wrench_timeout': args.wrench_timeout,
+            **more})
+    except ConfigError as exc:
+        p.error(str(exc))
+        raise  # not reached: error() exits
 
 
 def run(prog: str, main: Callable[[List[str]], int], argv: Optional[Sequence[str]] = None,

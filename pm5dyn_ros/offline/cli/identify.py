@@ -24,10 +24,10 @@ from pm5dyn_ros.core import default_model, model_from_yaml
 from pm5dyn_ros.ident.estimate import DEFAULT_MAX_CONDITION
 from pm5dyn_ros.ident.joint_data import DifferentiationOptions, FILTERS
 from pm5dyn_ros.offline.bagtopics import BagTopics
-from pm5dyn_ros.offline.cli.common import ExitCode, run
+from pm5dyn_ros.offline.cli.common import add_pairing_options, ExitCode, pairing_config, run
 from pm5dyn_ros.offline.ident_bag import DataOptions
 from pm5dyn_ros.offline.identify import identify_bags, IdentifyOptions, SOURCES
-from pm5dyn_ros.pipeline import ConfigError, PipelineConfig
+from pm5dyn_ros.pipeline import PipelineConfig
 
 PROG = 'pm5dyn-identify'
 
@@ -70,14 +70,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument('--topics', action='append', default=[], metavar='NAME:=/TOPIC',
                    help='bag topic of a topic, e.g. measured_joint_state:=/joint_states '
                    '(repeatable, or comma separated)')
-    p.add_argument('--base-frame', default=d.base_frame, help='base frame id (%(default)s)')
-    p.add_argument('--platform-frame', default=d.platform_frame,
-                   help='platform frame id (%(default)s)')
-    p.add_argument('--sync-tolerance', type=float, default=d.sync_tolerance, metavar='S',
-                   help='stamp tolerance in s for pairing the motion topics and the joint '
-                   'states (%(default)g: exact)')
-    p.add_argument('--wrench-timeout', type=float, default=d.wrench_timeout, metavar='S',
-                   help='age in s after which a wrench no longer applies (%(default)g)')
+    add_pairing_options(p, 'the motion topics and the joint states')
     p.add_argument('--estimate', choices=SOURCES, default='consistent',
                    help='which estimate identified.yaml holds: the physically consistent '
                    'one, or WLS with the unseen parameters at CAD (%(default)s)')
@@ -94,15 +87,12 @@ def main(argv: List[str]) -> int:
     p = parser()
     args = p.parse_args(argv)
     names = tuple(n.strip() for n in args.joint_names.split(','))
+    config = pairing_config(p, args, joint_names=names)
+    differentiation = DifferentiationOptions(args.filter, args.window, args.polyorder,
+                                             args.cutoff, args.order)
     try:
-        config = PipelineConfig().updated({
-            'base_frame': args.base_frame, 'platform_frame': args.platform_frame,
-            'sync_tolerance': args.sync_tolerance, 'wrench_timeout': args.wrench_timeout,
-            'joint_names': names})
-        differentiation = DifferentiationOptions(args.filter, args.window, args.polyorder,
-                                                 args.cutoff, args.order)
         differentiation.check()
-    except (ConfigError, ValueError) as exc:
+    except ValueError as exc:
         p.error(str(exc))
     if not args.max_condition > 1.0:
         p.error(f'--max-condition {args.max_condition}: must be > 1')

@@ -23,10 +23,9 @@ from typing import List, Optional, Sequence
 from pm5dyn_ros.core import default_model, model_from_yaml
 from pm5dyn_ros.offline.bagio import CorruptBagError, Storage
 from pm5dyn_ros.offline.bagtopics import BagTopics
-from pm5dyn_ros.offline.cli.common import ExitCode, run
+from pm5dyn_ros.offline.cli.common import add_pairing_options, ExitCode, pairing_config, run
 from pm5dyn_ros.offline.progress import Progress
 from pm5dyn_ros.offline.replay import replay, ReplayOptions, ReplayOutputs
-from pm5dyn_ros.pipeline import ConfigError, PipelineConfig
 
 PROG = 'pm5dyn-replay'
 #: Suffix of the default output bag name (next to the input).
@@ -35,7 +34,6 @@ DEFAULT_SUFFIX = '_feedforward'
 
 def parser() -> argparse.ArgumentParser:
     """Return the command-line parser."""
-    d = PipelineConfig()
     p = argparse.ArgumentParser(
         prog=PROG, description="Read the dynamics node's input topics from a rosbag2 bag, "
         'pair them as the node does, compute the actuator forces and the UPU constraint '
@@ -56,13 +54,7 @@ def parser() -> argparse.ArgumentParser:
                    '(repeatable, or comma separated)')
     p.add_argument('--storage', choices=[s.value for s in Storage],
                    help='storage of the output bag (default: that of IN_BAG)')
-    p.add_argument('--base-frame', default=d.base_frame, help='base frame id (%(default)s)')
-    p.add_argument('--platform-frame', default=d.platform_frame,
-                   help='platform frame id (%(default)s)')
-    p.add_argument('--sync-tolerance', type=float, default=d.sync_tolerance, metavar='S',
-                   help='pairing tolerance of the stamps in s (%(default)g: exact)')
-    p.add_argument('--wrench-timeout', type=float, default=d.wrench_timeout, metavar='S',
-                   help='age in s after which a wrench no longer applies (%(default)g)')
+    add_pairing_options(p, 'pose, twist and accel')
     p.add_argument('--strict-yaw', action='store_true',
                    help='reject samples whose yaw disagrees with the UPU constraint')
     p.add_argument('--force', action='store_true', help='overwrite existing outputs')
@@ -73,13 +65,7 @@ def main(argv: List[str]) -> int:
     """Parse ``argv``, replay the bag and print the summary."""
     p = parser()
     args = p.parse_args(argv)
-    try:
-        config = PipelineConfig().updated({
-            'base_frame': args.base_frame, 'platform_frame': args.platform_frame,
-            'sync_tolerance': args.sync_tolerance, 'wrench_timeout': args.wrench_timeout,
-            'strict_yaw': args.strict_yaw})
-    except ConfigError as exc:
-        p.error(str(exc))
+    config = pairing_config(p, args, strict_yaw=args.strict_yaw)
     model = model_from_yaml(args.params) if args.params else default_model()
     options = ReplayOptions(model=model, topics=BagTopics().remapped(args.topics),
                             config=config)
