@@ -11,7 +11,7 @@
 # WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
 # See the License for the specific language governing permissions and
 # limitations under the License.
-"""The paper's example (sec. 5; spec 5): circular trajectory and the three load cases."""
+"""The paper's example (sec. 5; docs/model.md §7): circular trajectory and the three load cases."""
 
 from __future__ import annotations
 

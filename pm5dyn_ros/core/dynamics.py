@@ -19,11 +19,16 @@ Every body's applied-plus-inertial wrench (gravity m g, d'Alembert force -m a_c,
 map to the platform; with the external wrench this gives one wrench W at O_B. For every
 admissible platform twist t = T xd the virtual power vanishes (eq. 49):
 sum_k f_k ldot_k + W . t = 0, so J_x^T f = -T^T W (eq. 50). The UPU constraint torque then
-follows from the platform's own equilibrium (spec 6).
+follows from the platform's own equilibrium (docs/model.md §6).
 
 ``inverse_dynamics`` (one sample) and ``inverse_dynamics_batch`` (N samples) run the compiled
 kernel when it is built (``kernel``; ``_kernel.c`` transcribes ``_solve``), else ``_solve``
 on Python floats or numpy arrays; both give the same result rows (``kernel.OUTPUT_LAYOUT``).
+
+Why one module of ~700 lines: ``_solve`` is the documented reference of the whole
+derivation (the bodies' wrenches, eqs. 31-45, the virtual-power balance, eqs. 49-50, and
+the constraint torque) and is read, and transcribed to C, top to bottom; the entry points
+and the result type around it are short.
 """
 
 from __future__ import annotations
@@ -45,7 +50,7 @@ from pm5dyn_ros.core.vec3 import add, add3, cross, dot, norm, Scalar, scale, sub
 
 
 class WrenchFrame(enum.Enum):
-    """Frame of the external wrench; the moment is about that frame's origin (spec 5)."""
+    """Frame of the external wrench; the moment is about that frame's origin (docs/model.md §7)."""
 
     BASE = 'base'          # {A}, moment about O_A
     PLATFORM = 'platform'  # {B}, moment about O_B (the paper's eqs. 34-35)
@@ -86,7 +91,7 @@ class DynamicsResult:
 
     f: actuator forces [f1..f5] (N), rigid-body part plus drive terms; f_rigid: the
     rigid-body part alone. tau_c: UPU constraint torque M_1 . n_c (N m); tau_c_vec:
-    tau_c n_c in {A}; upu_moment: M_1 in {A} (spec 6). l, ld, ldd: leg lengths, rates,
+    tau_c n_c in {A}; upu_moment: M_1 in {A} (docs/model.md §6). l, ld, ldd: leg lengths, rates,
     accelerations. cond: 1-norm condition number of J_x. stroke_margin: per leg
     min(l - l_min, l_max - l) (m, negative = violated). status: ``Status`` flags.
     """
@@ -306,7 +311,7 @@ def _external_wrench(motion: kin.PlatformMotion, force: Vec3, moment: Vec3,
 def _inertial_moment(frame: kin.Mat3, inertia: Tuple[float, ...], omega: Vec3,
                      omega_d: Vec3) -> Vec3:
     """
-    Return -(I omegadot + omega x I omega) (paper eqs. 32, 37; spec 8 for eq. 41).
+    Return -(I omegadot + omega x I omega) (paper eqs. 32, 37, 41; docs/model.md §5).
 
     Evaluated in the body frame, where I is constant: with C = [x_b y_b z_b] (``frame``
     holds its columns), M = -C (I C^T omegadot + C^T omega x I C^T omega).
@@ -338,7 +343,7 @@ def _ups_leg_force(model: Model, leg: kin.Leg) -> Vec3:
     """
     Return the force at P_k equivalent to UPS leg k's two bodies (paper eqs. 40-48).
 
-    The leg does not spin (spec 4): omega_k = n x ndot, alpha_k = n x nddot, both
+    The leg does not spin (docs/model.md §4): omega_k = n x ndot, alpha_k = n x nddot, both
     perpendicular to n, so for an axisymmetric body I omega = I_t omega and the
     gyroscopic term vanishes (eqs. 41, 44): the moment is -I_t alpha_k. The cylinder CoM
     moves as l_U ndot, the piston CoM as v_P - l_S ndot, and omega_k = n x v_P / l, so by
@@ -372,7 +377,7 @@ def _upu_leg_wrench(model: Model, motion: kin.PlatformMotion,
     Return (force at P_1, moment) on the platform equivalent to UPU bodies 1-4, and u2.
 
     Joint chain U1(theta1 about u1, theta2 about u2) - P(l along s) - U2(theta3 about u2,
-    theta4 about w) (spec 3). From Pdot_1 = ldot s + l omega2 x s with
+    theta4 about w) (docs/model.md §3). From Pdot_1 = ldot s + l omega2 x s with
     omega2 = theta1dot u1 + theta2dot u2:
     theta1dot = Pdot_1 . (u1 x s) / (l c^2), theta2dot = Pdot_1 . (u2 x s) / l,
     c^2 = 1 - (u1 . s)^2, and theta3dot = u2 . omega_B - theta2dot. The accelerations
@@ -526,7 +531,7 @@ def _solve(model: Model, x: Sequence[Scalar], xd: Sequence[Scalar], xdd: Sequenc
     q = [tfx + g0 * m3, tfy + g1 * m3, tfz + g2 * m3, tmx + g3 * m3,
          tmy * e2y + tmz * e2z + g4 * m3]
     f_rigid, cond = _solve_transposed(kin.actuation_jacobian(motion, legs), q)
-    # Platform equilibrium about P_1 gives M_1 (spec 6): UPS leg k acts on the platform
+    # Platform equilibrium about P_1 gives M_1 (docs/model.md §6): UPS leg k acts on the platform
     # with its equivalent force plus f_k n_k at P_k; the platform's own wrench is (wf, wm).
     r1x, r1y, r1z = legs[0].r
     m1x, m1y, m1z = sub(cross(legs[0].r, wf), wm)

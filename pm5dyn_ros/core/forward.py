@@ -30,6 +30,9 @@ not from a second model, so the forward and inverse problems cannot disagree:
 
 Forward kinematics is Newton's method on l(x) = l* with dl/dx = J_x; forward dynamics
 solves A x_ddot = f - b. Invalid states never raise: they get a status and NaN.
+
+Why one module of ~530 lines: FK, the mass matrices, FD and the energies all build on
+the same kernel rows (``dynamics_terms``, ``leg_lengths_and_jacobian``).
 """
 
 from __future__ import annotations
@@ -493,7 +496,7 @@ def kinetic_energy(model: Model, x: np.ndarray, xd: np.ndarray) -> ArrayOrFloat:
 
 def potential_energy(model: Model, x: np.ndarray) -> ArrayOrFloat:
     """
-    Return the gravity potential V = -g . sum_i m_i c_i (J) of every body (spec 4).
+    Return the gravity potential V = -g . sum_i m_i c_i (J) of every body (docs/model.md §4).
 
     The CoMs c_i: platform p + R com; UPU flange and platform cross at P_1; UPS leg k
     cylinder at A_k + l_U n_k and piston at P_k - l_S n_k; UPU cylinder at A_1 + l_U s,

@@ -12,7 +12,7 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 """
-Inverse kinematics of the 4-UPS-UPU machine to second order (spec 1-3; paper sec. 2).
+Inverse kinematics of the 4-UPS-UPU machine to second order (docs/model.md §2-4; paper sec. 2).
 
 Every function is generic over the scalar type (see ``vec3``): Python floats for one
 sample, numpy arrays of shape (N,) for a batch. Task coordinates are
@@ -84,7 +84,7 @@ def euler_axes(sa: Scalar, ca: Scalar, sb: Scalar, cb: Scalar) -> Tuple[Vec3, Ve
 def solve_gamma(model: 'Model', p: Vec3, sa: Scalar, ca: Scalar, sb: Scalar,
                 cb: Scalar) -> Tuple[Scalar, Scalar]:
     """
-    Solve the UPU constraint (R u5) . (u1 x d_1) = 0 for gamma (spec 3).
+    Solve the UPU constraint (R u5) . (u1 x d_1) = 0 for gamma (docs/model.md §3).
 
     With R = R0 Rz(gamma), R0 = Rx(alpha) Ry(beta), and d_1 = p + R b_1 - A_1 the
     constraint is exactly A cos(gamma) + B sin(gamma) + C = 0, because
@@ -239,7 +239,7 @@ def point_motion(motion: PlatformMotion, r: Vec3) -> Tuple[Vec3, Vec3]:
 @dataclass(slots=True)
 class Leg:
     """
-    Kinematics of one leg k: P_k = p + r, d = P_k - A_k = l n (spec 2).
+    Kinematics of one leg k: P_k = p + r, d = P_k - A_k = l n (docs/model.md §4).
 
     ldot = n . v_P (paper eq. 12-13); lddot = n . a_P + (|v_P|^2 - ldot^2) / l (eq. 14);
     ndot = (v_P - ldot n) / l; nddot = (a_P - lddot n - 2 ldot ndot) / l.
@@ -352,7 +352,7 @@ class TaskState:
 def task_from_platform(p: Vec3, quat: Tuple[Scalar, Scalar, Scalar, Scalar], vel: Vec3,
                        omega: Vec3, acc: Vec3, omega_d: Vec3) -> TaskState:
     """
-    Project a commanded platform motion onto the 5 task coordinates (spec 1).
+    Project a commanded platform motion onto the 5 task coordinates (docs/model.md §8).
 
     ``quat`` is a unit quaternion (x, y, z, w) of {B} in {A}; vel, omega, acc, omega_d are
     pdot, omega, pddot, omegadot in {A}. With R = Rx(alpha) Ry(beta) Rz(gamma):

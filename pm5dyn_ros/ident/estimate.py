@@ -55,6 +55,10 @@ relative width ``prior_unseen`` (1) on the standard parameters the data cannot s
 (dependent or zero columns), which keeps them near CAD. Solved with
 ``scipy.optimize.least_squares`` (trust-region reflective, exact Jacobian by the complex
 step).
+
+Why one module of ~640 lines: the weighted least squares and the consistent fit share the
+weights, the compressed data (``_compress``) and the prior, and ``identify`` runs both;
+split, each half would need the other's internals.
 """
 
 from __future__ import annotations
