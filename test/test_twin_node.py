@@ -97,4 +97,4 @@ def test_bad_command_is_refused_by_name() -> None:
         out = ctrl_c(proc)
     assert proc.returncode == 0, out
     assert states and list(states[-1].name) == [f'leg_{i}' for i in range(1, 6)]
-    assert 'command refused: commands.data has 4 values' in out, out
+    assert 'command refused (1 so far): commands.data has 4 values' in out, out

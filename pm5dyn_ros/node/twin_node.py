@@ -97,7 +97,8 @@ class TwinNode(Node):
     def _on_command(self, msg: Float64MultiArray) -> None:
         refused = self._twin.command(msg.data)
         if refused is not None:
-            self.get_logger().error(f'command refused: {refused}',
+            count = sum(self._twin.rejected.values())
+            self.get_logger().error(f'command refused ({count} so far): {refused}',
                                     throttle_duration_sec=THROTTLE_S)
         if self._lockstep:  # the answer to the last step (refused: the held command)
             self._on_step()
