@@ -57,6 +57,9 @@ from pm5dyn_ros.ident.regressor import (
 import scipy.linalg
 import scipy.optimize
 
+#: Default period (s) and number of harmonics of the designed excitation.
+DEFAULT_PERIOD = 6.0
+DEFAULT_HARMONICS = 5
 #: Amplitude of one normalised coefficient: m for X, Y, Z; rad for alpha, beta.
 COEFFICIENT_SCALE = (0.05, 0.05, 0.05, 0.1, 0.1)
 #: Sharpness of the Kreisselmeier-Steinhauser smooth minimum of the limit margins.
@@ -194,7 +197,8 @@ def equilibrated_condition(w: np.ndarray) -> float:
     return float(sv[0] / sv[-1]) if sv.size and sv[-1] > 0.0 else math.inf
 
 
-def design_excitation(model: Model, period: float = 6.0, harmonics: int = 5, seed: int = 0,
+def design_excitation(model: Model, period: float = DEFAULT_PERIOD,
+                      harmonics: int = DEFAULT_HARMONICS, seed: int = 0,
                       margin: float = 0.01, cond_fraction: float = 0.5,
                       max_leg_speed: Optional[float] = 0.4,
                       max_leg_acceleration: Optional[float] = 4.0,

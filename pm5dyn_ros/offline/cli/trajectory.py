@@ -21,6 +21,7 @@ import sys
 from typing import List, Optional, Sequence
 
 from pm5dyn_ros.core import default_model, model_from_yaml
+from pm5dyn_ros.ident.excitation import DEFAULT_HARMONICS, DEFAULT_PERIOD
 from pm5dyn_ros.offline.bagio import Storage
 from pm5dyn_ros.offline.bagtopics import BagTopics
 from pm5dyn_ros.offline.cli.common import ExitCode, run
@@ -70,9 +71,9 @@ def parser() -> argparse.ArgumentParser:
                    help='write a periodic multi-sine in X, Y, Z, alpha, beta that minimises the '
                    'condition number of the base regressor (for pm5dyn-identify) instead of '
                    'the circle; at rest at the start, inside the strokes')
-    p.add_argument('--period', type=float, default=6.0, metavar='S',
+    p.add_argument('--period', type=float, default=DEFAULT_PERIOD, metavar='S',
                    help='excitation period in s (%(default)g)')
-    p.add_argument('--harmonics', type=int, default=5, metavar='H',
+    p.add_argument('--harmonics', type=int, default=DEFAULT_HARMONICS, metavar='H',
                    help='excitation harmonics (%(default)d)')
     p.add_argument('--seed', type=int, default=0,
                    help='seed of the excitation design and of the noise (%(default)d)')
