@@ -14,9 +14,11 @@
 """
 ament_python build of pm5dyn_ros; also installs with plain ``pip install .``.
 
-The dynamics kernel ``pm5dyn_ros/core/_kernel.c`` is an optional C extension: where no C
-compiler or Python headers exist, the build goes on and the package runs the Python
-implementation (``pm5dyn_ros.core.kernel.backend()`` tells which one runs).
+The dynamics kernel ``pm5dyn_ros/core/_kernel.c`` and the node's fast lane
+``pm5dyn_ros/pipeline/_lane.c`` are optional C extensions: where no C compiler or Python
+headers exist, the build goes on and the package runs the Python implementation
+(``pm5dyn_ros.core.kernel.backend()`` and ``pm5dyn_ros.pipeline.lane.available()`` tell
+which one runs).
 """
 
 from glob import glob
@@ -27,19 +29,26 @@ from setuptools import Extension, find_packages, setup
 package_name = 'pm5dyn_ros'
 # colcon builds outside the source tree: give the extension an absolute source path.
 here = os.path.dirname(os.path.abspath(__file__))
-kernel = Extension(
-    'pm5dyn_ros.core._kernel',
-    sources=[os.path.join(here, 'pm5dyn_ros', 'core', '_kernel.c')],
-    extra_compile_args=['-O2', '-std=c99', '-fno-fast-math'],
-    libraries=['m'],
-    optional=True,
-)
+
+
+def extension(name: str) -> Extension:
+    """Return the optional C extension ``pm5dyn_ros.<name>`` built from ``<name>.c``."""
+    parts = name.split('.')
+    return Extension(
+        'pm5dyn_ros.' + name,
+        sources=[os.path.join(here, 'pm5dyn_ros', *parts[:-1], parts[-1] + '.c')],
+        depends=[os.path.join(here, 'pm5dyn_ros', 'core', 'kernel_api.h')],
+        extra_compile_args=['-O2', '-std=c99', '-fno-fast-math'],
+        libraries=['m'],
+        optional=True,
+    )
+
 
 setup(
     name=package_name,
     version='0.1.0',
     packages=find_packages(exclude=['test', 'test.*']),
-    ext_modules=[kernel],
+    ext_modules=[extension('core._kernel'), extension('pipeline._lane')],
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),

@@ -109,6 +109,7 @@ class Points:
                  start: int) -> None:
         """Lay out point 0 at ``start`` and the fixed-size record of the next points."""
         first = make(start)
+        self.first_layout = first.layout()
         self.fields = tuple(fields)
         self.widths = tuple(int(np.prod(first.slots[f][2])) for f in fields)
         self.first = first.pieces(list(fields) + ['tfs'])
@@ -118,6 +119,7 @@ class Points:
         if rec.buf != again.buf or rec.slots != again.slots:  # pragma: no cover
             raise AssertionError('trajectory points do not have a fixed layout')
         self.pieces = rec.pieces(list(fields) + ['tfs'])
+        self.next_layout = rec.layout()
         self.dtype = rec.dtype()
         self.record = np.frombuffer(bytes(rec.buf), dtype=np.uint8)
         self.size0 = len(first.buf)
@@ -253,17 +255,23 @@ def times(tfs_sec: Any, tfs_nanosec: Any, n: int) -> Tuple[np.ndarray, np.ndarra
             int_array(tfs_nanosec, 0, UINT32_MAX, 'time_from_start nanosec', n))
 
 
+def trajectory_head_template(frame_id: str, joint_names: Sequence[str]) -> Template:
+    """Return the Template of a trajectory message up to its point count (slot ``points``)."""
+    t = Template.message()
+    t.stamp('stamp')
+    t.string(frame_id)
+    t.strings(list(joint_names))
+    t.u32(0, 'points')
+    return t
+
+
 def trajectory_head(frame_id: str, joint_names: Sequence[str]) -> Tuple[bytes, bytes, int]:
     """
     Return (header bytes before the stamp, bytes after it before the point count, p0).
 
     p0 is the absolute offset of point 0.
     """
-    t = Template.message()
-    t.stamp('stamp')
-    t.string(frame_id)
-    t.strings(list(joint_names))
-    t.u32(0, 'points')
+    t = trajectory_head_template(frame_id, joint_names)
     enc, mid, tail = t.pieces(['stamp', 'points'])
     if tail:  # pragma: no cover - the point count is the last field
         raise AssertionError('bytes after the point count')

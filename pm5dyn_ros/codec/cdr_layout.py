@@ -34,6 +34,7 @@ dtypes.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 import math
 import struct
 from typing import Any, Dict, List, NoReturn, Optional, Sequence, Tuple, Union
@@ -258,6 +259,19 @@ class Reader:
         return pos
 
 
+@dataclass(frozen=True)
+class Layout:
+    """
+    A laid-out message (or one record of it): constant bytes and where its numbers go.
+
+    ``slots`` maps a slot name to (offset in ``data``, number of values); a Time or
+    Duration slot ``name`` covers 8 bytes (int32 sec, uint32 nanosec) and has count 1.
+    """
+
+    data: bytes
+    slots: Dict[str, Tuple[int, int]]
+
+
 class Template:
     """
     The CDR layout of a message (or of one record of it), written once.
@@ -362,6 +376,12 @@ class Template:
             at = offset + np.dtype(fmt).itemsize * math.prod(shape)
         out.append(bytes(self.buf[at:]))
         return out
+
+    def layout(self) -> Layout:
+        """Return the constant bytes and the slots (stamps whole, not their halves)."""
+        return Layout(bytes(self.buf), {
+            name: (offset, math.prod(shape)) for name, (offset, fmt, shape)
+            in self.slots.items() if not name.endswith(('_sec', '_nanosec'))})
 
     def dtype(self) -> np.dtype:
         """Return a structured dtype: one field per slot, itemsize the template's size."""

@@ -31,9 +31,9 @@ import numpy as np
 
 from pm5dyn_ros.codec.cdr_encode import (
     constraint_point, duration_bytes, encode_points, float_blocks, int_array, joint_point,
-    Points, scalar_int, stamp_bytes, trajectory_head)
+    Points, scalar_int, stamp_bytes, trajectory_head, trajectory_head_template)
 from pm5dyn_ros.codec.cdr_layout import (
-    check_int_range, float64_bytes, INT32_MAX, INT32_MIN, NS_PER_S, Template, U32)
+    check_int_range, float64_bytes, INT32_MAX, INT32_MIN, Layout, NS_PER_S, Template, U32)
 
 _D1 = struct.Struct('<d').pack
 _ONE = U32.pack(1)
@@ -45,6 +45,7 @@ class _Batch:
     """One message type as a numpy record: the template bytes and its slot fields."""
 
     def __init__(self, template: Template) -> None:
+        self.layout = template.layout()
         self.dtype = template.dtype()
         self.record = np.frombuffer(bytes(template.buf), dtype=np.uint8)
         self.size = len(template.buf)
@@ -123,6 +124,26 @@ class OutputEncoder:
         enc, mid, start = trajectory_head(self.base_frame, [self.constraint_joint])
         self._ct = (enc, mid)
         self._ct_points = Points(constraint_point, ('tau',), start)
+
+    def layouts(self) -> Dict[str, Layout]:
+        """
+        Return every output's layout, for encoders elsewhere (``pipeline.lane``).
+
+        The per-sample messages by method name; each trajectory as ``<name>.head`` (up
+        to and with its point count), ``<name>.first`` (point 0) and ``<name>.next``
+        (each later point), ``<name>`` being ``joint_trajectory`` or
+        ``constraint_trajectory``.
+        """
+        out = {'forces': self._forces_batch.layout, 'joint_state': self._js_batch.layout,
+               'constraint_torque': self._vec_batch.layout,
+               'constraint_torque_scalar': self._scalar_batch.layout}
+        for name, joints, points in (
+                ('joint_trajectory', self.joint_names, self._jt_points),
+                ('constraint_trajectory', [self.constraint_joint], self._ct_points)):
+            out[name + '.head'] = trajectory_head_template(self.base_frame, joints).layout()
+            out[name + '.first'] = points.first_layout
+            out[name + '.next'] = points.next_layout
+        return out
 
     # ------------------------------------------------------------------ one sample
 

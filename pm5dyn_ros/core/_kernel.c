@@ -37,6 +37,8 @@
 #include <Python.h>
 #include <math.h>
 
+#include "kernel_api.h"
+
 enum {
   P_GRAVITY = 0, P_BASE_JOINTS = 3, P_PLATFORM_JOINTS = 18, P_STROKE_MIN = 33,
   P_STROKE_MAX = 38, P_U1 = 43, P_U5 = 46, P_PLATFORM_MASS = 49, P_PLATFORM_COM = 50,
@@ -614,6 +616,12 @@ done:
   return result;
 }
 
+/* The C interface for the lane (kernel_api.h). */
+static const pm5dyn_kernel_api KERNEL_API = {
+  PM5DYN_KERNEL_API_VERSION, P_COUNT, IN_COUNT, O_COUNT, MOTION_COUNT, TASK_COUNT,
+  project_sample, solve_checked
+};
+
 static PyMethodDef kernel_methods[] = {
   {"solve", kernel_solve, METH_VARARGS,
    "solve(parameters, inputs, out)\n--\n\n"
@@ -647,7 +655,9 @@ PyMODINIT_FUNC PyInit__kernel(void) {
       || PyModule_AddIntConstant(mod, "INPUT_COUNT", IN_COUNT) < 0
       || PyModule_AddIntConstant(mod, "OUTPUT_COUNT", O_COUNT) < 0
       || PyModule_AddIntConstant(mod, "MOTION_COUNT", MOTION_COUNT) < 0
-      || PyModule_AddIntConstant(mod, "TASK_COUNT", TASK_COUNT) < 0) {
+      || PyModule_AddIntConstant(mod, "TASK_COUNT", TASK_COUNT) < 0
+      || PyModule_AddObject(mod, "_C_API", PyCapsule_New((void *)&KERNEL_API,
+                                                         PM5DYN_KERNEL_API_NAME, NULL)) < 0) {
     Py_DECREF(mod);
     return NULL;
   }

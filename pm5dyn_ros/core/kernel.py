@@ -25,6 +25,7 @@ an ImportError if it was not built). It is read once, at import.
 
 from __future__ import annotations
 
+import importlib
 import importlib.machinery
 import importlib.util
 import os
@@ -76,24 +77,23 @@ MOTION_WIDTH = 19
 TASK_WIDTH = 17
 
 
-def _import_kernel() -> ModuleType:
+def import_extension(name: str) -> ModuleType:
     """
-    Import the extension from this package, else from another copy on ``sys.path``.
+    Import the compiled module ``name`` from this package, else from a copy on ``sys.path``.
 
     ``colcon test`` imports the package from its source tree, while ``colcon build``
-    compiled the extension into the install space; loading that one means the tests
-    exercise the kernel that ``ros2 run`` runs (the layout check below catches a copy
-    built from other sources).
+    compiled the extensions into the install space; loading those means the tests
+    exercise the code that ``ros2 run`` runs (the layout checks catch a copy built from
+    other sources). Raises ImportError when it was not built.
     """
     try:
-        from pm5dyn_ros.core import _kernel  # type: ignore[attr-defined]
-        return _kernel
+        return importlib.import_module(name)
     except ImportError:
         pass
-    name = 'pm5dyn_ros.core._kernel'
+    parts = name.split('.')
     for entry in sys.path:
         for suffix in importlib.machinery.EXTENSION_SUFFIXES:
-            path = os.path.join(entry or os.curdir, 'pm5dyn_ros', 'core', '_kernel' + suffix)
+            path = os.path.join(entry or os.curdir, *parts[:-1], parts[-1] + suffix)
             spec = importlib.util.spec_from_file_location(name, path)
             if spec is None or spec.loader is None or not os.path.isfile(path):
                 continue
@@ -110,7 +110,7 @@ def _load(choice: str) -> Optional[ModuleType]:
     if choice == 'python':
         return None
     try:
-        _kernel = _import_kernel()
+        _kernel = import_extension('pm5dyn_ros.core._kernel')
     except ImportError:
         if choice == 'compiled':
             raise

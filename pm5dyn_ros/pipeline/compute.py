@@ -30,7 +30,7 @@ from typing import Callable, Dict, List, Mapping, Optional, Sequence, Tuple
 import numpy as np
 from pm5dyn_ros.codec.stamps import NS_PER_S
 from pm5dyn_ros.codec.values import ORIENTATION
-from pm5dyn_ros.core import DynamicsResult, kernel, Model, WrenchFrame
+from pm5dyn_ros.core import DynamicsResult, kernel, Model
 from pm5dyn_ros.core.dynamics import (
     LOAD_WIDTH, MEANINGLESS, package_row, package_rows, solve_motions,
 )
@@ -40,7 +40,7 @@ from pm5dyn_ros.pipeline.rules import (
     euler_rejection, euler_singular, FieldNames, Notice, Rejection, status_rejection,
     yaw_disagrees, yaw_text,
 )
-from pm5dyn_ros.pipeline.wrench import WrenchBatch, WrenchLookup, WrenchState
+from pm5dyn_ros.pipeline.wrench import load_of, NO_LOAD, WrenchBatch, WrenchLookup, WrenchState
 
 _STATUS = kernel.COLUMN['status']
 _GAMMA, _GAMMA_D = kernel.COLUMN['gamma'], kernel.COLUMN['gamma_d']
@@ -49,8 +49,6 @@ _MARGIN = slice(kernel.COLUMN['stroke_margin'], kernel.COLUMN['stroke_margin'] +
 _L, _LD, _LDD, _F = (slice(kernel.COLUMN[name], kernel.COLUMN[name] + 5)
                      for name in ('l', 'ld', 'ldd', 'f'))
 _TAU_C = kernel.COLUMN['tau_c']
-#: The input row's wrench part when no wrench applies: zero, in the platform frame.
-_NO_LOAD = [0.0] * 6 + [1.0]
 
 
 @dataclass(slots=True)
@@ -194,10 +192,9 @@ def compute_one(model: Model, config: PipelineConfig, counters: Counters, stamp_
     """
     notices: List[Notice] = []
     if wrench.state is WrenchState.FRESH:
-        w = wrench.wrench
-        loads = [*w.force, *w.moment, 1.0 if w.frame is WrenchFrame.PLATFORM else 0.0]
+        loads = load_of(wrench.wrench)  # type: ignore[arg-type]
     else:
-        loads = _NO_LOAD
+        loads = NO_LOAD
         if wrench.state is WrenchState.EXPIRED:
             counters.wrench_expired += 1
             notices.append(expired_notice(counters, config, stamp_ns, wrench.stamp_ns,

@@ -24,7 +24,7 @@ from __future__ import annotations
 import copy
 from dataclasses import dataclass, field
 import math
-from typing import Dict, Sequence, Tuple
+from typing import Dict, List, Sequence, Tuple
 
 import numpy as np
 
@@ -67,7 +67,7 @@ class Counters:
 
     def note_geometry(self, margin: Sequence[float], cond: float) -> None:
         """Keep a computed sample's stroke margins (5) and condition number (finite ones)."""
-        values = list(margin)
+        values = margin if margin.__class__ is tuple else list(margin)
         smallest = min(values)
         if math.isfinite(smallest + sum(values) + cond):  # NaN would break min()
             leg = values.index(smallest)
@@ -85,18 +85,21 @@ class TimingWindow:
 
     def __init__(self, size: int) -> None:
         """Keep up to ``size`` >= 1 durations."""
-        self._buf = np.zeros(size, dtype=np.int64)
+        self._buf: List[int] = []  # a ring once full: a list item costs less than numpy's
+        self._size = size
         self._count = 0
 
     def add(self, ns: int) -> None:
         """Record one duration in nanoseconds."""
-        self._buf[self._count % self._buf.shape[0]] = ns
+        if self._count < self._size:
+            self._buf.append(ns)
+        else:
+            self._buf[self._count % self._size] = ns
         self._count += 1
 
     def percentiles_us(self) -> Tuple[float, float]:
         """Return (p50, p99) in microseconds (NaN when nothing was recorded)."""
-        n = min(self._count, self._buf.shape[0])
-        if not n:
+        if not self._buf:
             return math.nan, math.nan
-        p50, p99 = np.percentile(self._buf[:n], (50.0, 99.0)) / 1e3
+        p50, p99 = np.percentile(np.array(self._buf, dtype=np.int64), (50.0, 99.0)) / 1e3
         return float(p50), float(p99)

@@ -45,19 +45,19 @@ class StampGaps:
         """Start with no stamp seen."""
         self._last: Optional[int] = None
         self._block_min = self._previous_min = 0  # 0: none yet
+        self._period = 0  # the smaller of the two non-zero minima (0: none yet)
         self._block_count = 0
         self.missing = 0
-
-    def _period(self) -> int:
-        mins = [m for m in (self._block_min, self._previous_min) if m]
-        return min(mins) if mins else 0
 
     def _add_interval(self, interval: int) -> None:
         if not self._block_min or interval < self._block_min:
             self._block_min = interval
+            if not self._period or interval < self._period:
+                self._period = interval
         self._block_count += 1
         if self._block_count == WINDOW:
             self._previous_min, self._block_min, self._block_count = self._block_min, 0, 0
+            self._period = self._previous_min
 
     def observe(self, stamp_ns: int) -> int:
         """Take the next stamp; return how many messages are missing before it."""
@@ -65,7 +65,7 @@ class StampGaps:
         if last is None or stamp_ns <= last:
             return 0
         interval = stamp_ns - last
-        period = self._period()
+        period = self._period
         self._add_interval(interval)
         if not period or interval < 1.5 * period:
             return 0

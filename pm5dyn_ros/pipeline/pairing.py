@@ -37,8 +37,7 @@ Rules:
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import Any, Dict, List, Optional
+from typing import Any, Dict, List, NamedTuple, Optional
 
 from pm5dyn_ros.pipeline.counters import Counters
 
@@ -46,9 +45,12 @@ POSE, TWIST, ACCEL = 'pose', 'twist', 'accel'
 KINDS = (POSE, TWIST, ACCEL)
 
 
-@dataclass(frozen=True)
-class Sample:
-    """One complete sample: the three parts (whatever the caller fed) and their stamp."""
+class Sample(NamedTuple):
+    """
+    One complete sample: the three parts (whatever the caller fed) and their stamp.
+
+    A NamedTuple: one is made per sample at 1 kHz.
+    """
 
     stamp_ns: int
     pose: Any
@@ -56,11 +58,16 @@ class Sample:
     accel: Any
 
 
-@dataclass
+
 class _Pending:
-    stamp_ns: int
-    parts: Dict[str, Any] = field(default_factory=dict)
-    stamps: Dict[str, int] = field(default_factory=dict)
+    """An incomplete sample: its stamp and the parts (and their stamps) so far."""
+
+    __slots__ = ('stamp_ns', 'parts', 'stamps')
+
+    def __init__(self, stamp_ns: int) -> None:
+        self.stamp_ns = stamp_ns
+        self.parts: Dict[str, Any] = {}
+        self.stamps: Dict[str, int] = {}
 
 
 class StampSynchronizer:

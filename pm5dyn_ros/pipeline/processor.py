@@ -137,16 +137,21 @@ class DynamicsProcessor:
                                      ('force', 'torque'))
         except MessageError as exc:
             return self._reject_wrench(exc.code, str(exc))
+        return self.add_checked_wrench(wrench.stamp_ns, wrench.frame_id, values)
+
+    def add_checked_wrench(self, stamp_ns: int, frame_id: str,
+                           values: Tuple[float, ...]) -> Optional[Rejection]:
+        """``add_wrench`` of finite values: a rejection (not a known frame) or None."""
         cfg = self._config
-        if wrench.frame_id == cfg.base_frame:
+        if frame_id == cfg.base_frame:
             frame = WrenchFrame.BASE
-        elif wrench.frame_id == cfg.platform_frame:
+        elif frame_id == cfg.platform_frame:
             frame = WrenchFrame.PLATFORM
         else:
             return self._reject_wrench('unknown_frame_id', (
-                f'{EXTERNAL_WRENCH}.header.frame_id = {wrench.frame_id!r}: expected the base '
+                f'{EXTERNAL_WRENCH}.header.frame_id = {frame_id!r}: expected the base '
                 f'frame {cfg.base_frame!r} or the platform frame {cfg.platform_frame!r}'))
-        self.wrenches.add(wrench.stamp_ns, AppliedWrench(frame, values[0:3], values[3:6]))
+        self.wrenches.add(stamp_ns, AppliedWrench(frame, values[0:3], values[3:6]))
         return None
 
     def _reject_wrench(self, code: str, message: str) -> Rejection:
@@ -161,16 +166,45 @@ class DynamicsProcessor:
         """
         start = time.perf_counter_ns()
         if len(trajectory):
-            missing = self._gaps[DESIRED_TRAJECTORY].observe_times(
-                (trajectory.time_from_start_ns[[0, 1, -1] if len(trajectory) > 1 else [0]]
-                 + trajectory.stamp_ns).tolist())
-            if missing:
-                self.counters.count(self.counters.messages_missing, DESIRED_TRAJECTORY, missing)
+            times = trajectory.time_from_start_ns + trajectory.stamp_ns
+            self.observe_trajectory(int(times[0]), int(times[1 if len(times) > 1 else 0]),
+                                    int(times[-1]))
+        return self.process_trajectory(trajectory, start)
+
+    def observe_trajectory(self, first_ns: int, second_ns: int, last_ns: int) -> None:
+        """Count the desired_trajectory messages missing before one (its point times)."""
+        missing = self._gaps[DESIRED_TRAJECTORY].observe_times((first_ns, second_ns, last_ns))
+        if missing:
+            self.counters.count(self.counters.messages_missing, DESIRED_TRAJECTORY, missing)
+
+    def process_trajectory(self, trajectory: TrajectoryRows, start_ns: int
+                           ) -> TrajectoryOutcome:
+        """``add_trajectory`` after ``observe_trajectory``; ``start_ns`` times it."""
         outcome = process_trajectory(self._model, self._config, self.counters,
                                      self.wrenches, trajectory)
         if outcome.published:
-            self._trajectory_times.add(time.perf_counter_ns() - start)
+            self._trajectory_times.add(time.perf_counter_ns() - start_ns)
         return outcome
+
+    def accept_points(self, count: int, start_ns: int,
+                      geometry: Tuple[Sequence[float], float]) -> None:
+        """
+        Count a desired_trajectory of ``count`` points that every rule accepted.
+
+        What ``process_trajectory`` counts for it, for a message the fast lane computed;
+        ``geometry`` is its last point's (margins, cond).
+        """
+        counters = self.counters
+        counters.note_geometry(*geometry)
+        counters.computed += count
+        counters.trajectories_computed += 1
+        self._trajectory_times.add(time.perf_counter_ns() - start_ns)
+
+    def accept_sample(self, start_ns: int, geometry: Tuple[Sequence[float], float]) -> None:
+        """Count a three-topic sample that every rule accepted (as ``process`` does)."""
+        self.counters.note_geometry(*geometry)
+        self.counters.computed += 1
+        self._times.add(time.perf_counter_ns() - start_ns)
 
     def reject_message(self, topic: str, code: str, text: str) -> Rejection:
         """Count an input message that could not be decoded at all (bytes that lie)."""
@@ -204,11 +238,16 @@ class DynamicsProcessor:
             item: Any = self._checks[kind](part.values)
         except MessageError as exc:
             item = exc
+        return self.pair_checked(kind, part.stamp_ns, part.frame_id, item)
+
+    def pair_checked(self, kind: str, stamp_ns: int, frame_id: str,
+                     item: Any) -> Optional[Sample]:
+        """``pair`` of a part already checked: ``item`` its values or its MessageError."""
         topic = PART_TOPICS[kind]
-        missing = self._gaps[topic].observe(part.stamp_ns)
+        missing = self._gaps[topic].observe(stamp_ns)
         if missing:
             self.counters.count(self.counters.messages_missing, topic, missing)
-        return self._sync.add(kind, part.stamp_ns, (part.frame_id, item))
+        return self._sync.add(kind, stamp_ns, (frame_id, item))
 
     def process(self, sample: Sample) -> SampleOutcome:
         """Compute one complete sample from ``pair``, with the wrench that applies now."""
@@ -264,6 +303,10 @@ class DynamicsProcessor:
     @staticmethod
     def _motion(sample: Sample) -> Tuple[float, ...]:
         return sample.pose[1] + sample.twist[1] + sample.accel[1]
+
+    def motion(self, sample: Sample) -> Optional[Tuple[float, ...]]:
+        """Return the 19 checked numbers of a complete sample, None if a part is bad."""
+        return None if self._part_rejection(sample) is not None else self._motion(sample)
 
     def _part_rejection(self, sample: Sample) -> Optional[Rejection]:
         """Return why a complete sample's parts cannot be used (bad value, frame), if so."""

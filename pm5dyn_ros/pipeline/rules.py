@@ -141,9 +141,16 @@ def normalized_quaternion(q: Sequence[float], field: str, tolerance: float) -> Q
 
 
 def quaternions_ok(quats: np.ndarray, tolerance: float) -> Tuple[np.ndarray, np.ndarray]:
-    """Return (ok, norm) of N quaternions (N, 4): the quaternion rule on arrays."""
+    """
+    Return (ok, norm) of N quaternions (N, 4): the quaternion rule on arrays.
+
+    The norm is summed in the order of ``normalized_quaternion`` (x, y, z, w), so a
+    point of a chunk is normalised to the same bits as a one-point message.
+    """
+    q = quats
     with np.errstate(invalid='ignore', over='ignore'):
-        norm = np.sqrt(np.einsum('ij,ij->i', quats, quats))
+        norm = np.sqrt(q[:, 0] * q[:, 0] + q[:, 1] * q[:, 1] + q[:, 2] * q[:, 2]
+                       + q[:, 3] * q[:, 3])
         ok = (norm >= ZERO_QUATERNION_NORM) & (np.abs(norm - 1.0) <= tolerance)
     return ok, norm
 

@@ -20,17 +20,24 @@ to the ``DynamicsProcessor`` and returns the output messages to publish as
 produced from the same message objects. Undecodable bytes, rejections and warnings go to
 the ``log`` callback (level, text) and the counters. The rclpy node publishes what comes
 out; the replay writes it to a bag; the benchmarks time it.
+
+A desired_trajectory message and a completed three-topic sample first try the fast lane
+(``lane``): when every rule passes it gives the same bytes in one C call, and the
+processor counts the result; otherwise the Python path below runs on the same input.
 """
 
 from __future__ import annotations
 
-from typing import Callable, Dict, List, Optional, Tuple
+import time
+from typing import Any, Callable, Dict, List, Optional, Tuple
 
 from pm5dyn_ros.codec import cdr, topics
 from pm5dyn_ros.codec.stamps import NS_PER_S, seconds_to_ns
 from pm5dyn_ros.core import Model
 from pm5dyn_ros.pipeline.compute import SampleOutcome
 from pm5dyn_ros.pipeline.config import PipelineConfig
+from pm5dyn_ros.pipeline.lane import make_lane
+from pm5dyn_ros.pipeline.pairing import ACCEL, POSE, Sample, TWIST
 from pm5dyn_ros.pipeline.processor import DynamicsProcessor
 from pm5dyn_ros.pipeline.trajectory import TrajectoryOutcome
 
@@ -44,25 +51,46 @@ class WireProcessor:
     """Serialized input messages in, serialized output messages out."""
 
     def __init__(self, model: Model, config: PipelineConfig = PipelineConfig(),
-                 log: Optional[Callable[[int, str], None]] = None) -> None:
-        """Create the processor; ``log(level, text)`` receives errors and warnings."""
+                 log: Optional[Callable[[int, str], None]] = None, fast: bool = True) -> None:
+        """
+        Create the processor; ``log(level, text)`` receives errors and warnings.
+
+        ``fast`` uses the fast lane when it is built (False: the Python path only).
+        """
         self.processor = DynamicsProcessor(model, config)
         self._log = log if log is not None else (lambda level, text: None)
+        self._fast = fast
         self._encoder = self._make_encoder(config)
+        self._lane = self._make_lane(model, config)
         self._handlers: Dict[str, Callable[[bytes], Messages]] = {
-            topics.DESIRED_POSE: self._pose, topics.DESIRED_TWIST: self._twist,
-            topics.DESIRED_ACCEL: self._accel, topics.EXTERNAL_WRENCH: self._wrench,
-            topics.DESIRED_TRAJECTORY: self._trajectory}
+            topics.DESIRED_POSE: self._part(POSE, topics.DESIRED_POSE,
+                                            cdr.decode_pose_stamped, 7),
+            topics.DESIRED_TWIST: self._part(TWIST, topics.DESIRED_TWIST,
+                                             cdr.decode_twist_stamped, 6),
+            topics.DESIRED_ACCEL: self._part(ACCEL, topics.DESIRED_ACCEL,
+                                             cdr.decode_accel_stamped, 6),
+            topics.EXTERNAL_WRENCH: self._wrench, topics.DESIRED_TRAJECTORY: self._trajectory}
 
     @staticmethod
     def _make_encoder(config: PipelineConfig) -> cdr.OutputEncoder:
         return cdr.OutputEncoder(config.joint_names, config.base_frame, config.constraint_joint)
+
+    def _make_lane(self, model: Model, config: PipelineConfig) -> Any:
+        self._sample_tfs_ns = (seconds_to_ns(config.trajectory_time_from_start)
+                               if config.publish_joint_trajectory else -1)
+        return make_lane(model, config, self._encoder) if self._fast else None
+
+    @property
+    def fast(self) -> bool:
+        """Return True when the fast lane is in use."""
+        return self._lane is not None
 
     def reconfigure(self, model: Model, config: PipelineConfig) -> None:
         """Use a new (validated) model and config from the next message on."""
         self.processor.set_model(model)
         self.processor.set_config(config)
         self._encoder = self._make_encoder(config)
+        self._lane = self._make_lane(model, config)
 
     def handle(self, topic: str, data: bytes) -> Messages:
         """Take the bytes of one input message on ``topic``; return the messages to publish."""
@@ -75,43 +103,85 @@ class WireProcessor:
         self._log(ERROR, f'input ignored: {rejection.message}')
         return _NONE
 
-    def _pose(self, data: bytes) -> Messages:
-        try:
-            part = cdr.decode_pose_stamped(data)
-        except cdr.CdrError as exc:
-            return self._undecodable(topics.DESIRED_POSE, exc)
-        return self._sample(self.processor.add_pose(part))
-
-    def _twist(self, data: bytes) -> Messages:
-        try:
-            part = cdr.decode_twist_stamped(data)
-        except cdr.CdrError as exc:
-            return self._undecodable(topics.DESIRED_TWIST, exc)
-        return self._sample(self.processor.add_twist(part))
-
-    def _accel(self, data: bytes) -> Messages:
-        try:
-            part = cdr.decode_accel_stamped(data)
-        except cdr.CdrError as exc:
-            return self._undecodable(topics.DESIRED_ACCEL, exc)
-        return self._sample(self.processor.add_accel(part))
+    def _part(self, kind: str, topic: str, decode: Callable[[bytes], cdr.StampedValues],
+              count: int) -> Callable[[bytes], Messages]:
+        """Return the handler of a pose, twist or accel (``count`` numbers)."""
+        def handle(data: bytes) -> Messages:
+            lane = self._lane
+            if lane is not None:
+                part = lane.part(data, count)
+                if part is not None:
+                    return self._complete(self.processor.pair_checked(kind, *part))
+            try:
+                decoded = decode(data)
+            except cdr.CdrError as exc:
+                return self._undecodable(topic, exc)
+            return self._complete(self.processor.pair(kind, decoded))
+        return handle
 
     def _wrench(self, data: bytes) -> Messages:
-        try:
-            wrench = cdr.decode_wrench_stamped(data)
-        except cdr.CdrError as exc:
-            return self._undecodable(topics.EXTERNAL_WRENCH, exc)
-        rejection = self.processor.add_wrench(wrench)
+        lane = self._lane
+        part = None if lane is None else lane.part(data, 6)
+        if part is not None:
+            rejection = self.processor.add_checked_wrench(*part)
+        else:
+            try:
+                wrench = cdr.decode_wrench_stamped(data)
+            except cdr.CdrError as exc:
+                return self._undecodable(topics.EXTERNAL_WRENCH, exc)
+            rejection = self.processor.add_wrench(wrench)
         if rejection is not None:
             self._log(ERROR, f'external wrench ignored: {rejection.message}')
         return _NONE
 
     def _trajectory(self, data: bytes) -> Messages:
+        lane = self._lane
+        if lane is not None:
+            start = time.perf_counter_ns()
+            decoded = lane.decode(data)
+            if decoded is not None:
+                count, first, second, last = decoded
+                proc = self.processor
+                proc.observe_trajectory(first, second, last)
+                load = proc.wrenches.uniform(first, last)
+                out = None if load is None else lane.points(*load)
+                if out is not None:
+                    proc.accept_points(count, start, out[2])
+                    return [(topics.JOINT_TRAJECTORY, out[0]),
+                            (topics.CONSTRAINT_TORQUE_TRAJECTORY, out[1])]
+                return self.trajectory_messages(proc.process_trajectory(
+                    self._decode_trajectory(data), start))
         try:
-            rows = cdr.decode_multidof_trajectory(data, self.processor.config.platform_joint)
+            rows = self._decode_trajectory(data)
         except cdr.CdrError as exc:
             return self._undecodable(topics.DESIRED_TRAJECTORY, exc)
         return self.trajectory_messages(self.processor.add_trajectory(rows))
+
+    def _decode_trajectory(self, data: bytes) -> cdr.TrajectoryRows:
+        return cdr.decode_multidof_trajectory(data, self.processor.config.platform_joint)
+
+    def _complete(self, sample: Optional[Sample]) -> Messages:
+        """Compute a sample that a part completed (the fast lane first)."""
+        if sample is None:
+            return _NONE
+        lane = self._lane
+        if lane is not None:
+            start = time.perf_counter_ns()
+            proc = self.processor
+            motion = proc.motion(sample)
+            stamp = sample.stamp_ns
+            load = None if motion is None else proc.wrenches.uniform(stamp, stamp)
+            out = None if load is None else lane.sample(stamp, self._sample_tfs_ns, motion,
+                                                        load)
+            if out is not None:
+                proc.accept_sample(start, out[5])
+                messages = [(topics.FORCES, out[0]), (topics.JOINT_STATE, out[1]),
+                            (topics.CONSTRAINT_TORQUE, out[2]),
+                            (topics.CONSTRAINT_TORQUE_SCALAR, out[3])]
+                if out[4] is not None:
+                    messages.append((topics.JOINT_TRAJECTORY, out[4]))
+                return messages
+        return self._sample(self.processor.process(sample))
 
     # ------------------------------------------------------------------ outputs
 

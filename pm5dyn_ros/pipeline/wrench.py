@@ -25,7 +25,7 @@ from __future__ import annotations
 import bisect
 from dataclasses import dataclass
 import enum
-from typing import List, Optional, Sequence, Tuple
+from typing import List, NamedTuple, Optional, Sequence, Tuple
 
 import numpy as np
 from pm5dyn_ros.core import WrenchFrame
@@ -33,9 +33,12 @@ from pm5dyn_ros.core import WrenchFrame
 Vec3 = Tuple[float, float, float]
 
 
-@dataclass(frozen=True)
-class AppliedWrench:
-    """A validated external wrench: its frame, force (N) and moment (N m) about its origin."""
+class AppliedWrench(NamedTuple):
+    """
+    A validated external wrench: its frame, force (N) and moment (N m) about its origin.
+
+    A NamedTuple: one is made per wrench message at 1 kHz.
+    """
 
     frame: WrenchFrame
     force: Vec3
@@ -61,6 +64,15 @@ class WrenchLookup:
 
 
 _ZERO = (0.0, 0.0, 0.0)
+Load = Tuple[float, float, float, float, float, float, float]
+#: The load of a sample to which no wrench applies: zero, in the platform frame.
+NO_LOAD: Load = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
+
+
+def load_of(wrench: AppliedWrench) -> Load:
+    """Return a wrench as the kernel's load: force, moment, 1.0 if in the platform frame."""
+    return (*wrench.force, *wrench.moment,
+            1.0 if wrench.frame is WrenchFrame.PLATFORM else 0.0)  # type: ignore[return-value]
 
 
 @dataclass(frozen=True)
@@ -178,6 +190,27 @@ class WrenchTracker:
                                           for i in used.tolist()]
             self.forget_before(int(times.min()))
         return WrenchBatch(force, moment, in_platform, expired, wrench_stamps, ages)
+
+    def uniform(self, first_ns: int, last_ns: int) -> Optional[Load]:
+        """
+        Return the load that applies at every stamp in [first_ns, last_ns], if one does.
+
+        The rule of ``lookup`` for the stamps of one message when one wrench (or none)
+        applies to all of them and none has expired: its load (``NO_LOAD`` for none).
+        None when different wrenches apply or the latest is too old at ``last_ns`` (the
+        caller then looks each stamp up, and warns). Forgets as ``lookup_times`` does.
+        """
+        stamps = self._stamps
+        index = bisect.bisect_right(stamps, first_ns)
+        if index < len(stamps) and stamps[index] <= last_ns:
+            return None  # another wrench is stamped within the interval
+        if index == 0:
+            return NO_LOAD
+        if last_ns - stamps[index - 1] > self.timeout_ns:
+            return None
+        if index > 1:
+            del stamps[:index - 1], self._wrenches[:index - 1]
+        return load_of(self._wrenches[0])
 
     def forget_before(self, stamp_ns: int) -> None:
         """Forget the wrenches older than the one that applies at ``stamp_ns``."""
