@@ -58,7 +58,6 @@ class Sample(NamedTuple):
     accel: Any
 
 
-
 class _Pending:
     """An incomplete sample: its stamp and the parts (and their stamps) so far."""
 
