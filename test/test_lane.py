@@ -39,13 +39,12 @@ from pm5dyn_ros.core.kinematics import platform_rows_from_task
 from pm5dyn_ros.pipeline import lane, PipelineConfig
 from pm5dyn_ros.pipeline.wire import WireProcessor
 import pytest
-from test_cdr_codec import multidof_message, serialize
+from rosbags_messages import MULTIDOF, multidof_message, serialize
 
 pytestmark = pytest.mark.skipif(not lane.available(), reason='the fast lane is not built')
 
 NS = 1_000_000_000
 MODEL = default_model()
-MULTIDOF = 'trajectory_msgs/msg/MultiDOFJointTrajectory'
 TIMES = np.arange(400) / 1000.0
 ROWS = platform_rows_from_task(MODEL, *paper.circle_trajectory(TIMES))
 LOAD = paper.LOAD_CASES['b']

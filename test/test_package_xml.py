@@ -36,7 +36,8 @@ ROSDEP = {
     'flake8': None, 'pydocstyle': None,  # fallbacks of the ament linters
     'rosbags': 'python3-rosbags-pip',  # a pip key of rosdistro's python.yaml
 }
-LOCAL = {'pm5dyn_ros', 'reference_dynamics', 'conftest', 'offline_helpers', 'ros_processes'}
+LOCAL = {'pm5dyn_ros', 'reference_dynamics', 'conftest', 'offline_helpers', 'ros_processes',
+         'rosbags_messages'}
 
 
 def _imports(folder: str) -> set:
