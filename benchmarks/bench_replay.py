@@ -16,9 +16,10 @@ Replay speed: a 1 kHz paper-trajectory bag (default 10 minutes, 600 000 samples)
 
 Run from the repository root: ``python3 benchmarks/bench_replay.py [--duration 600]``
 (``--duration 120``: the 2-minute bag of issue #12). Writing the input bag is not timed.
-Timed: rosbags alone iterating the bag's raw messages (the floor any replay has), then
-the replay with an output bag, and with an output bag plus CSV; each replay's time is
-also given as a multiple of the floor. Prints samples, seconds, microseconds per sample,
+Timed: rosbags alone iterating the bag's raw messages (the issue's yardstick), the
+package's own ``BagReader`` iterating them (``mcap_read``), then the replay with an
+output bag, and with an output bag plus CSV; each replay's time is also given as a
+multiple of rosbags' iteration. Prints samples, seconds, microseconds per sample,
 sizes and the peak resident memory.
 """
 
@@ -36,6 +37,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from pm5dyn_ros.offline.bagio import BagReader, Storage  # noqa: E402
 from pm5dyn_ros.offline.input_bag import TrajectoryOptions, write_trajectory_bag  # noqa: E402
 from pm5dyn_ros.offline.replay import replay, ReplayOptions, ReplayOutputs  # noqa: E402
+from rosbags.rosbag2 import Reader  # noqa: E402
 
 
 def size_mb(path: Path) -> float:
@@ -59,10 +61,16 @@ def main() -> None:
         print(f'input bag: {n} samples, {args.storage}, {size_mb(bag):.1f} MB, written in '
               f'{time.perf_counter() - t0:.1f} s (not timed below)')
         t0 = time.perf_counter()
-        with BagReader(bag) as reader:
-            count = sum(1 for _ in reader.messages(reader.topics(), raw=True))
+        with Reader(bag) as reader:
+            count = sum(1 for _ in reader.messages(connections=reader.connections))
         floor = time.perf_counter() - t0
         print(f'rosbags iterating the raw messages: {count} messages in {floor:.2f} s', flush=True)
+        t0 = time.perf_counter()
+        with BagReader(bag) as ours:
+            count = sum(1 for _ in ours.messages(ours.topics(), raw=True))
+        dt = time.perf_counter() - t0
+        print(f'BagReader iterating them (mcap_read): {count} messages in {dt:.2f} s = '
+              f'{dt / floor:.2f}x rosbags', flush=True)
         runs = [('output bag', ReplayOutputs(bag=Path(tmp) / 'out1')),
                 ('output bag + CSV', ReplayOutputs(bag=Path(tmp) / 'out2',
                                                    csv=Path(tmp) / 'out2.csv'))]
@@ -72,8 +80,8 @@ def main() -> None:
             dt = time.perf_counter() - t0
             extra = f', CSV {size_mb(outputs.csv):.1f} MB' if outputs.csv else ''
             print(f'replay ({label}): {summary.counts.computed} samples in {dt:.1f} s = '
-                  f'{dt / summary.counts.computed * 1e6:.1f} us/sample = {dt / floor:.1f}x the '
-                  f'iteration; output bag {size_mb(outputs.bag):.1f} MB{extra}')
+                  f'{dt / summary.counts.computed * 1e6:.1f} us/sample = {dt / floor:.1f}x '
+                  f"rosbags' iteration; output bag {size_mb(outputs.bag):.1f} MB{extra}")
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f'peak resident memory: {peak:.0f} MB')
 

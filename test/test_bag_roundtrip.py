@@ -188,3 +188,60 @@ def test_trajectory_mode_round_trip_matches_batch_core(tmp_path: Path, storage: 
     assert len(rows) == n
     np.testing.assert_allclose([float(r.split(',')[-3]) for r in rows], ref.f[:, 4],
                                rtol=1e-9, atol=1e-7)
+
+
+def _raw_messages(bag: Path) -> list:
+    """Return every (topic, bag time, bytes) of a bag as rosbags' reader yields them."""
+    with BagReader(bag) as reader:
+        return [(m.topic, m.time_ns, bytes(m.msg))
+                for m in reader.messages(reader.topics(), raw=True)]
+
+
+def _replay_in_process(in_bag: Path, out: Path, blocks: bool,
+                       monkeypatch: pytest.MonkeyPatch) -> None:
+    from pm5dyn_ros.offline import mcap_block
+    from pm5dyn_ros.offline.replay import replay, ReplayOptions, ReplayOutputs
+    with monkeypatch.context() as patch:
+        if not blocks:
+            patch.setattr(mcap_block, 'supports', lambda writer: False)
+        replay(in_bag, ReplayOptions(chunk=700), ReplayOutputs(bag=out))
+
+
+def test_block_written_bag_equals_the_message_by_message_one(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Chunks laid out with numpy: the same messages, times, counts and valid indexes."""
+    in_bag = tmp_path / 'in'
+    assert run_module('trajectory', in_bag, '--case', 'b', '--rate', 1000,
+                      '--duration', 3).returncode == 0
+    _replay_in_process(in_bag, tmp_path / 'blocks', True, monkeypatch)
+    _replay_in_process(in_bag, tmp_path / 'messages', False, monkeypatch)
+    blocks, messages = _raw_messages(tmp_path / 'blocks'), _raw_messages(tmp_path / 'messages')
+    assert len(blocks) == 4 * 3001 and blocks == messages
+    metadata = [(tmp_path / name / 'metadata.yaml').read_text().replace(name, 'BAG')
+                for name in ('blocks', 'messages')]  # counts, times and topics alike
+    assert metadata[0] == metadata[1] and 'message_count: 12004' in metadata[0]
+    pytest.importorskip('mcap')
+    from mcap.reader import make_reader
+    from mcap.records import Chunk, MessageIndex
+    from mcap.stream_reader import StreamReader
+    path = next((tmp_path / 'blocks').glob('*.mcap'))
+    with open(path, 'rb') as f:  # the mcap library's indexed reader: the same messages
+        reader = make_reader(f)
+        indexed = [(c.topic, m.log_time, bytes(m.data)) for _, c, m in reader.iter_messages()]
+        stats = reader.get_summary().statistics
+    assert indexed == blocks and stats.message_count == len(blocks)
+    chunk = None
+    checked = 0
+    with open(path, 'rb') as f:  # every message index entry points at its message
+        for record in StreamReader(f, emit_chunks=True).records:
+            if isinstance(record, Chunk):
+                chunk = record.data
+            elif isinstance(record, MessageIndex):
+                assert chunk is not None
+                for log_time, offset in record.records:
+                    assert chunk[offset] == 0x05
+                    head = int.from_bytes(chunk[offset + 9:offset + 11], 'little')
+                    time = int.from_bytes(chunk[offset + 15:offset + 23], 'little')
+                    assert (head, time) == (record.channel_id, log_time)
+                    checked += 1
+    assert checked == len(blocks)

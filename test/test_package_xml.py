@@ -34,6 +34,7 @@ ROSDEP = {
     'matplotlib': 'python3-matplotlib', 'pytest': 'python3-pytest',
     'hypothesis': 'python3-hypothesis', 'scipy': 'python3-scipy', 'pinocchio': 'pinocchio',
     'flake8': None, 'pydocstyle': None,  # fallbacks of the ament linters
+    'mcap': None,  # pip only (requirements-test.txt); its tests skip without it
     'rosbags': 'python3-rosbags-pip',  # a pip key of rosdistro's python.yaml
 }
 LOCAL = {'pm5dyn_ros', 'reference_dynamics', 'conftest', 'offline_helpers', 'ros_processes',
@@ -101,5 +102,5 @@ def test_pip_only_dependencies_are_installed_by_setup_py() -> None:
     with open(os.path.join(ROOT, 'requirements-test.txt')) as f:
         test_reqs = f.read()
     assert re.search(r"'rosbags", setup_py)
-    for module in ('flake8', 'pydocstyle', 'hypothesis', 'scipy', 'pin'):
+    for module in ('flake8', 'pydocstyle', 'hypothesis', 'scipy', 'pin', 'mcap'):
         assert module in test_reqs

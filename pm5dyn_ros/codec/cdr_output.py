@@ -50,16 +50,14 @@ class _Batch:
         self.record = np.frombuffer(bytes(template.buf), dtype=np.uint8)
         self.size = len(template.buf)
 
-    def encode(self, n: int, values: Dict[str, np.ndarray]) -> List[bytes]:
-        """Return the n messages with the slot values (arrays of n rows)."""
-        size = self.size
-        buf = np.empty((n, size), dtype=np.uint8)
+    def records(self, n: int, values: Dict[str, np.ndarray]) -> np.ndarray:
+        """Return the n messages with the slot values (arrays of n rows): (n, size) uint8."""
+        buf = np.empty((n, self.size), dtype=np.uint8)
         buf[:] = self.record
         rec = buf.view(self.dtype)[:, 0]
         for name, value in values.items():
             rec[name] = value
-        raw = buf.tobytes()
-        return [raw[k:k + size] for k in range(0, n * size, size)]
+        return buf
 
 
 class OutputEncoder:
@@ -221,6 +219,16 @@ class OutputEncoder:
         ``tau_c_vec`` (N, 3). Sample k's messages equal the per-sample methods' (one
         numpy record array per message type, no loop per sample).
         """
+        out = []
+        for records in self.sample_records(stamps_ns, f, l, ld, tau_c, tau_c_vec):
+            raw, size = records.tobytes(), records.shape[1]
+            out.append([raw[k:k + size] for k in range(0, len(raw), size)])
+        return tuple(out)
+
+    def sample_records(self, stamps_ns: Any, f: Any,
+                       l: Any, ld: Any, tau_c: Any,  # noqa: E741
+                       tau_c_vec: Any) -> Tuple[np.ndarray, ...]:
+        """``encode_samples`` as four (N, size) uint8 arrays: row k is sample k's message."""
         stamps = int_array(stamps_ns, -2 ** 63, 2 ** 63 - 1, 'stamps_ns')
         count = stamps.shape[0]
         n = self._n
@@ -235,7 +243,7 @@ class OutputEncoder:
         sec, nanosec = np.divmod(stamps, NS_PER_S)
         check_int_range(sec, INT32_MIN, INT32_MAX, 'stamp seconds')
         stamp = {'stamp_sec': sec, 'stamp_nanosec': nanosec}
-        return (self._forces_batch.encode(count, {'f': f}),
-                self._js_batch.encode(count, {**stamp, 'l': l, 'ld': ld, 'f': f}),
-                self._vec_batch.encode(count, {**stamp, 'vec': vec}),
-                self._scalar_batch.encode(count, {'tau': tau}))
+        return (self._forces_batch.records(count, {'f': f}),
+                self._js_batch.records(count, {**stamp, 'l': l, 'ld': ld, 'f': f}),
+                self._vec_batch.records(count, {**stamp, 'vec': vec}),
+                self._scalar_batch.records(count, {'tau': tau}))

@@ -22,23 +22,27 @@ below, worded for the command line.
 from __future__ import annotations
 
 from contextlib import suppress
-from dataclasses import dataclass
 import enum
 import functools
 from pathlib import Path
 import shutil
 from types import TracebackType
 from typing import (
-    Any, Dict, Iterable, Iterator, List, Mapping, Optional, Type, TYPE_CHECKING,
+    Any, Dict, Iterable, Iterator, List, Mapping, NamedTuple, Optional, Sequence, Tuple,
+    Type, TYPE_CHECKING,
 )
 
+import numpy as np
 from pm5dyn_ros.core.errors import Pm5dynError
+from pm5dyn_ros.offline import mcap_block, mcap_read
 from pm5dyn_ros.offline.rosbags_api import rosbags
 
 if TYPE_CHECKING:  # pragma: no cover
     from rosbags.interfaces import Connection
     from rosbags.typesys.store import Typestore
 
+#: Messages per list of ``BagReader.raw_batches`` when rosbags reads.
+BATCH = 4096
 #: rosbag2 metadata version written (the one ROS 2 Jazzy writes).
 BAG_VERSION = 9
 
@@ -127,8 +131,7 @@ def prepare_output(path: Path, force: bool) -> None:
         path.unlink()
 
 
-@dataclass(frozen=True)
-class BagMessage:
+class BagMessage(NamedTuple):
     """One message: topic, bag (receive) time in ns, message object (or its bytes)."""
 
     topic: str
@@ -247,21 +250,84 @@ class BagReader:
         decodes it). Raises ``CorruptBagError`` (with the count read so far) when the
         data is damaged.
         """
+        types = self.topics()
+        deserialize = self.typestore.deserialize_cdr
+        count, last = 0, None
+        for batch in self.raw_batches(topics):
+            for topic, time_ns, data in batch:
+                if raw:
+                    msg: Any = data
+                else:
+                    try:
+                        msg = deserialize(data, types[topic])
+                    except Exception as exc:  # bytes rosbags cannot decode: damage
+                        raise CorruptBagError(self.path, _reason(exc), count, last)
+                count, last = count + 1, time_ns
+                yield _new(BagMessage, (topic, time_ns, msg))
+
+    def raw_batches(self, topics: Iterable[str]) -> Iterator[List[Tuple[str, int, bytes]]]:
+        """
+        Yield the (topic, bag time, serialized bytes) on ``topics`` in bag-time order.
+
+        In lists (an MCAP chunk, or ``BATCH`` messages), so that a long replay has one
+        Python loop per message, its own. Raises ``CorruptBagError`` (with the count read
+        so far) when the data is damaged, after yielding what was read before it.
+        """
         wanted = set(topics)
         conns = [c for c in self._connections() if c.topic in wanted]
         count, last = 0, None
-        try:
-            for conn, time_ns, data in self._reader.messages(connections=conns):
-                msg = data if raw else self.typestore.deserialize_cdr(data, conn.msgtype)
-                count, last = count + 1, time_ns
-                yield BagMessage(conn.topic, time_ns, msg)
-        except BagError:
-            raise
-        except Exception as exc:  # any decoding failure inside rosbags means damage
-            raise CorruptBagError(self.path, _reason(exc), count, last)
+        failure: Optional[Exception] = None
+        indexed = None if self.salvaged else self._indexed(conns)
+        if indexed is not None:
+            mcap, channels = indexed
+            try:
+                for batch in mcap.batches(channels):
+                    yield batch
+                    count, last = count + len(batch), batch[-1][1] if batch else last
+            except Exception as exc:  # a chunk that cannot be read: damage
+                failure = exc
+            finally:
+                mcap.close()
+        else:
+            batch = []
+            try:
+                for conn, time_ns, data in self._reader.messages(connections=conns):
+                    batch.append((conn.topic, time_ns, data))
+                    if len(batch) == BATCH:
+                        yield batch
+                        count, last, batch = count + BATCH, time_ns, []
+            except Exception as exc:  # any decoding failure inside rosbags means damage
+                failure = exc
+            if batch:
+                yield batch
+                count, last = count + len(batch), batch[-1][1]
+        if failure is not None:
+            raise CorruptBagError(self.path, _reason(failure), count, last)
         if self.salvaged:
             raise CorruptBagError(self.path, 'the file ends without its mcap footer',
                                   count, last)
+
+    def _indexed(self, conns: List['Connection']
+                 ) -> Optional[Tuple[mcap_read.IndexedMcap, Dict[int, str]]]:
+        """
+        Return a one-file indexed MCAP bag (``mcap_read``) and the topics of its channels.
+
+        None (rosbags reads) for other bags: sqlite3, several files, a topic on no or
+        several channels, no index.
+        """
+        storage = getattr(self._reader, 'storage', None)  # a folder's reader, or a file's
+        storages = getattr(storage, 'storages', [storage])
+        if len(storages) != 1 or type(storages[0]).__name__ != 'McapReader':
+            return None
+        mcap = mcap_read.open_indexed(Path(storages[0].path))
+        if mcap is None:
+            return None
+        wanted = {c.topic for c in conns}
+        channels = {cid: topic for cid, topic in mcap.topics.items() if topic in wanted}
+        if len(channels) != len(wanted):  # a topic on no or several channels
+            mcap.close()
+            return None
+        return mcap, channels
 
     def _connections(self) -> List['Connection']:
         if self._reader is None:
@@ -334,6 +400,28 @@ class BagWriter:
         """Write an already serialised (CDR) message on ``topic`` at bag time ``time_ns``."""
         self._writer.write(self._connections[topic], int(time_ns), data)
         self.count += 1
+
+    def write_rows(self, topics: Sequence[str], times_ns: np.ndarray,
+                   messages: Sequence[np.ndarray]) -> None:
+        """
+        Write N rows of serialised messages: row i has one on each topic, at ``times_ns[i]``.
+
+        ``messages[k]`` (N, size_k) uint8 holds topic k's messages (each of one size).
+        An MCAP bag takes them as one chunk (``mcap_block``), any other message by message.
+        """
+        conns = [self._connections[topic] for topic in topics]
+        n = len(times_ns)
+        if mcap_block.supports(self._writer):
+            mcap_block.write_block(self._writer, [c.id for c in conns], times_ns, messages)
+        else:
+            write = self._writer.write
+            for i, t in enumerate(np.asarray(times_ns, dtype=np.int64).tolist()):
+                for conn, data in zip(conns, messages):
+                    write(conn, t, data[i].tobytes())
+        self.count += n * len(conns)
+
+
+_new = tuple.__new__  # a NamedTuple of a tuple, without its __new__'s argument parsing
 
 
 def _reason(exc: BaseException) -> str:

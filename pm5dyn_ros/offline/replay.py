@@ -28,7 +28,7 @@ from __future__ import annotations
 from contextlib import ExitStack
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Dict, List, Optional
+from typing import Callable, Dict, List, Optional
 
 import numpy as np
 from pm5dyn_ros.codec import cdr
@@ -119,12 +119,8 @@ class _Sinks:
         res = result_rows(outcome.computed.result(), good)
         self._record(stamps, x, res, summary)
         if self.bag is not None and len(stamps):
-            encoded = self.encoder.encode_samples(stamps, res.f, res.l, res.ld, res.tau_c,
-                                                  res.tau_c_vec)
-            write = self.bag.write_raw
-            for t, *raw in zip(times.tolist(), *encoded):
-                for topic, data in zip(self.sample_topics, raw):
-                    write(topic, t, data)
+            self.bag.write_rows(self.sample_topics, times, self.encoder.sample_records(
+                stamps, res.f, res.l, res.ld, res.tau_c, res.tau_c_vec))
 
     def write_trajectory(self, outcome: TrajectoryOutcome, messages: Messages, time_ns: int,
                          summary: ReplaySummary) -> None:
@@ -238,64 +234,59 @@ def replay(in_bag: Path, options: ReplayOptions, outputs: ReplayOutputs,
     return summary
 
 
-#: The decoder of each input's serialized bytes.
-_DECODERS: Dict[str, Callable[[bytes], Any]] = {
-    POSE: cdr.decode_pose_stamped, TWIST: cdr.decode_twist_stamped,
-    ACCEL: cdr.decode_accel_stamped, EXTERNAL_WRENCH: cdr.decode_wrench_stamped,
-}
-
-
 def _run(reader: BagReader, wanted: Dict[str, str], options: ReplayOptions,
          summary: ReplaySummary, sinks: _Sinks, seen: _WrenchSeen, total: int,
          progress: Optional[Callable[[int, int], None]]) -> None:
     """Feed every message to the node's processor in bag order, computing chunk by chunk."""
     topics = options.topics
     kinds = {topics[name]: kind for name, kind in zip(MOTION_INPUTS, (POSE, TWIST, ACCEL))}
-    inputs = MOTION_INPUTS + (EXTERNAL_WRENCH, DESIRED_TRAJECTORY)
-    names = {topics[name]: name for name in inputs}
     wrench_topic = topics[EXTERNAL_WRENCH]
-    trajectory_topic = topics[DESIRED_TRAJECTORY]
-    joint = options.config.platform_joint
     wire = WireProcessor(options.model, options.config)
     processor = wire.processor
     pending = _Pending()
     counts = dict.fromkeys(wanted, 0)
     summary.messages = counts
-    done = 0
+    pair, add_wrench, wrench_at = wire.pair, wire.add_wrench, processor.wrench_at
+    samples, wrenches, times = pending.samples, pending.wrenches, pending.times
+    chunk = options.chunk
     try:
-        for item in reader.messages(wanted, raw=True):
-            topic = item.topic
-            counts[topic] += 1
-            done += 1
-            try:
-                if topic == trajectory_topic:
-                    outcome = processor.add_trajectory(
-                        cdr.decode_multidof_trajectory(item.msg, joint))
-                    sinks.write_trajectory(outcome, wire.trajectory_messages(outcome),
-                                           item.time_ns, summary)
-                    continue
-                decoded = _DECODERS[EXTERNAL_WRENCH if topic == wrench_topic
-                                    else kinds[topic]](item.msg)
-            except cdr.CdrError as exc:
-                processor.reject_message(names[topic], exc.code, str(exc))
-                continue
-            if topic == wrench_topic:
-                if processor.add_wrench(decoded) is None:
-                    seen.add(decoded)
-                continue
-            sample = processor.pair(kinds[topic], decoded)
-            if sample is None:
-                continue
-            pending.samples.append(sample)
-            pending.wrenches.append(processor.wrench_at(sample.stamp_ns))
-            pending.times.append(item.time_ns)
-            if len(pending.samples) >= options.chunk:
-                _compute(processor, pending, sinks, summary)
-                if progress is not None:
-                    progress(done, total)
+        for batch in reader.raw_batches(wanted):
+            for topic, time_ns, data in batch:
+                counts[topic] += 1
+                kind = kinds.get(topic)
+                if kind is not None:
+                    sample = pair(kind, data)
+                    if sample is None:
+                        continue
+                    samples.append(sample)
+                    wrenches.append(wrench_at(sample.stamp_ns))
+                    times.append(time_ns)
+                    if len(samples) >= chunk:
+                        _compute(processor, pending, sinks, summary)
+                        if progress is not None:
+                            progress(sum(counts.values()), total)
+                elif topic == wrench_topic:
+                    wrench = add_wrench(data)
+                    if wrench is not None:
+                        seen.add(wrench)
+                else:  # the trajectory topic
+                    _trajectory(wire, sinks, summary, data, time_ns)
     finally:
         processor.flush()
         _compute(processor, pending, sinks, summary)
         summary.counts = processor.stats()
         if progress is not None:
-            progress(done, total)
+            progress(sum(counts.values()), total)
+
+
+def _trajectory(wire: WireProcessor, sinks: _Sinks, summary: ReplaySummary, data: bytes,
+                time_ns: int) -> None:
+    """Compute and write one desired_trajectory message (bag time ``time_ns``)."""
+    processor = wire.processor
+    try:
+        rows = cdr.decode_multidof_trajectory(data, processor.config.platform_joint)
+    except cdr.CdrError as exc:
+        processor.reject_message(DESIRED_TRAJECTORY, exc.code, str(exc))
+        return
+    outcome = processor.add_trajectory(rows)
+    sinks.write_trajectory(outcome, wire.trajectory_messages(outcome), time_ns, summary)

@@ -66,7 +66,11 @@ class StampGaps:
             return 0
         interval = stamp_ns - last
         period = self._period
-        self._add_interval(interval)
+        if self._block_min and interval >= self._block_min \
+                and self._block_count < WINDOW - 1:  # the usual case of _add_interval
+            self._block_count += 1
+        else:
+            self._add_interval(interval)
         if not period or interval < 1.5 * period:
             return 0
         ratio = interval / period

@@ -43,6 +43,7 @@ from pm5dyn_ros.pipeline.counters import Counters
 
 POSE, TWIST, ACCEL = 'pose', 'twist', 'accel'
 KINDS = (POSE, TWIST, ACCEL)
+_new = tuple.__new__  # a NamedTuple of a tuple, without its __new__'s argument parsing
 
 
 class Sample(NamedTuple):
@@ -59,14 +60,13 @@ class Sample(NamedTuple):
 
 
 class _Pending:
-    """An incomplete sample: its stamp and the parts (and their stamps) so far."""
+    """An incomplete sample: its stamp and the parts so far."""
 
-    __slots__ = ('stamp_ns', 'parts', 'stamps')
+    __slots__ = ('stamp_ns', 'parts')
 
     def __init__(self, stamp_ns: int) -> None:
         self.stamp_ns = stamp_ns
         self.parts: Dict[str, Any] = {}
-        self.stamps: Dict[str, int] = {}
 
 
 class StampSynchronizer:
@@ -111,11 +111,14 @@ class StampSynchronizer:
         if self._horizon is not None and stamp_ns <= self._horizon:
             self.counters.out_of_order += 1
             return None
-        slot = self._match(kind, stamp_ns)
-        if slot is None:
-            return None
+        pending = self._pending
+        if pending and pending[-1].stamp_ns == stamp_ns and kind not in pending[-1].parts:
+            slot: Optional[_Pending] = pending[-1]  # the usual case: the nearest, at gap 0
+        else:
+            slot = self._match(kind, stamp_ns)
+            if slot is None:
+                return None
         slot.parts[kind] = item
-        slot.stamps[kind] = stamp_ns
         if kind == POSE:
             slot.stamp_ns = stamp_ns
         if len(slot.parts) < len(KINDS):
@@ -162,10 +165,15 @@ class StampSynchronizer:
             self._horizon = stamp_ns
 
     def _emit(self, slot: _Pending) -> Sample:
-        index = self._pending.index(slot)
-        self.counters.dropped_incomplete += index
-        del self._pending[:index + 1]
+        pending = self._pending
+        if pending[0] is slot:  # the usual case: the oldest completes
+            del pending[0]
+        else:
+            index = pending.index(slot)
+            self.counters.dropped_incomplete += index
+            del pending[:index + 1]
         self._last_emitted = slot.stamp_ns
         self._give_up(slot.stamp_ns)
         self.counters.paired += 1
-        return Sample(slot.stamp_ns, slot.parts[POSE], slot.parts[TWIST], slot.parts[ACCEL])
+        parts = slot.parts
+        return _new(Sample, (slot.stamp_ns, parts[POSE], parts[TWIST], parts[ACCEL]))

@@ -53,6 +53,7 @@ from pm5dyn_ros.pipeline.wrench import AppliedWrench, WrenchBatch, WrenchLookup,
 PART_TOPICS: Dict[str, str] = {POSE: DESIRED_POSE, TWIST: DESIRED_TWIST, ACCEL: DESIRED_ACCEL}
 _SAMPLE_NAMES = SAMPLE_FIELDS
 _TWIST_PARTS = ('linear', 'angular')
+_new = tuple.__new__  # a NamedTuple of a tuple, without its __new__'s argument parsing
 
 
 class DynamicsProcessor:
@@ -70,6 +71,7 @@ class DynamicsProcessor:
         self.wrenches = WrenchTracker(seconds_to_ns(config.wrench_timeout))
         self._gaps = {topic: StampGaps() for topic in PART_TOPICS.values()}
         self._gaps[DESIRED_TRAJECTORY] = StampGaps()
+        self._part_gaps = {kind: self._gaps[topic] for kind, topic in PART_TOPICS.items()}
         self._checks: Dict[str, Callable[[Tuple[float, ...]], Tuple[float, ...]]] = {
             POSE: lambda v: checked_pose(v, self._config.quaternion_tolerance),
             TWIST: lambda v: checked_vectors(v, f'{DESIRED_TWIST}.twist', _TWIST_PARTS),
@@ -151,7 +153,7 @@ class DynamicsProcessor:
             return self._reject_wrench('unknown_frame_id', (
                 f'{EXTERNAL_WRENCH}.header.frame_id = {frame_id!r}: expected the base '
                 f'frame {cfg.base_frame!r} or the platform frame {cfg.platform_frame!r}'))
-        self.wrenches.add(stamp_ns, AppliedWrench(frame, values[0:3], values[3:6]))
+        self.wrenches.add(stamp_ns, _new(AppliedWrench, (frame, values[0:3], values[3:6])))
         return None
 
     def _reject_wrench(self, code: str, message: str) -> Rejection:
@@ -243,10 +245,9 @@ class DynamicsProcessor:
     def pair_checked(self, kind: str, stamp_ns: int, frame_id: str,
                      item: Any) -> Optional[Sample]:
         """``pair`` of a part already checked: ``item`` its values or its MessageError."""
-        topic = PART_TOPICS[kind]
-        missing = self._gaps[topic].observe(stamp_ns)
+        missing = self._part_gaps[kind].observe(stamp_ns)
         if missing:
-            self.counters.count(self.counters.messages_missing, topic, missing)
+            self.counters.count(self.counters.messages_missing, PART_TOPICS[kind], missing)
         return self._sync.add(kind, stamp_ns, (frame_id, item))
 
     def process(self, sample: Sample) -> SampleOutcome:
@@ -283,15 +284,16 @@ class DynamicsProcessor:
         samples are counted as there.
         """
         n = len(samples)
-        motions = np.empty((n, len(STAND_IN_ROW)))
+        rows = []
         refused: Dict[int, Rejection] = {}
         for i, sample in enumerate(samples):
             rejection = self._part_rejection(sample)
             if rejection is None:
-                motions[i] = self._motion(sample)
+                rows.append(self._motion(sample))
             else:
                 refused[i] = Rejection(rejection.code, rejection.message, i)
-                motions[i] = STAND_IN_ROW
+                rows.append(STAND_IN_ROW)
+        motions = np.array(rows, dtype=np.float64).reshape(n, len(STAND_IN_ROW))
         times = np.fromiter((s.stamp_ns for s in samples), dtype=np.int64, count=n)
         out = compute_batch(self._model, self._config, self.counters, motions, times,
                             WrenchBatch.of(wrenches), refused, lambda i: _SAMPLE_NAMES)

@@ -45,6 +45,14 @@ from pm5dyn_ros.pipeline.trajectory import TrajectoryOutcome
 WARN, ERROR = 1, 2
 Messages = List[Tuple[str, bytes]]
 _NONE: Messages = []
+#: Per part kind: its topic, its decoder and how many numbers it has.
+_TOPICS = {POSE: topics.DESIRED_POSE, TWIST: topics.DESIRED_TWIST,
+           ACCEL: topics.DESIRED_ACCEL}
+_DECODERS: Dict[str, Callable[[bytes], cdr.StampedValues]] = {
+    POSE: cdr.decode_pose_stamped, TWIST: cdr.decode_twist_stamped,
+    ACCEL: cdr.decode_accel_stamped}
+_COUNTS = {POSE: 7, TWIST: 6, ACCEL: 6}
+_new = tuple.__new__  # a NamedTuple of a tuple, without its __new__'s argument parsing
 
 
 class WireProcessor:
@@ -63,12 +71,9 @@ class WireProcessor:
         self._encoder = self._make_encoder(config)
         self._lane = self._make_lane(model, config)
         self._handlers: Dict[str, Callable[[bytes], Messages]] = {
-            topics.DESIRED_POSE: self._part(POSE, topics.DESIRED_POSE,
-                                            cdr.decode_pose_stamped, 7),
-            topics.DESIRED_TWIST: self._part(TWIST, topics.DESIRED_TWIST,
-                                             cdr.decode_twist_stamped, 6),
-            topics.DESIRED_ACCEL: self._part(ACCEL, topics.DESIRED_ACCEL,
-                                             cdr.decode_accel_stamped, 6),
+            topics.DESIRED_POSE: lambda data: self._complete(self.pair(POSE, data)),
+            topics.DESIRED_TWIST: lambda data: self._complete(self.pair(TWIST, data)),
+            topics.DESIRED_ACCEL: lambda data: self._complete(self.pair(ACCEL, data)),
             topics.EXTERNAL_WRENCH: self._wrench, topics.DESIRED_TRAJECTORY: self._trajectory}
 
     @staticmethod
@@ -103,35 +108,45 @@ class WireProcessor:
         self._log(ERROR, f'input ignored: {rejection.message}')
         return _NONE
 
-    def _part(self, kind: str, topic: str, decode: Callable[[bytes], cdr.StampedValues],
-              count: int) -> Callable[[bytes], Messages]:
-        """Return the handler of a pose, twist or accel (``count`` numbers)."""
-        def handle(data: bytes) -> Messages:
-            lane = self._lane
-            if lane is not None:
-                part = lane.part(data, count)
-                if part is not None:
-                    return self._complete(self.processor.pair_checked(kind, *part))
-            try:
-                decoded = decode(data)
-            except cdr.CdrError as exc:
-                return self._undecodable(topic, exc)
-            return self._complete(self.processor.pair(kind, decoded))
-        return handle
+    def pair(self, kind: str, data: bytes) -> Optional[Sample]:
+        """
+        Decode, check and pair the bytes of a pose, twist or accel (``kind``); no computing.
 
-    def _wrench(self, data: bytes) -> Messages:
+        Returns the sample it completes, if any (the replay computes samples in batches).
+        """
+        lane = self._lane
+        if lane is not None:
+            part = lane.part(data, _COUNTS[kind])
+            if part is not None:
+                return self.processor.pair_checked(kind, *part)
+        try:
+            decoded = _DECODERS[kind](data)
+        except cdr.CdrError as exc:
+            self._undecodable(_TOPICS[kind], exc)
+            return None
+        return self.processor.pair(kind, decoded)
+
+    def add_wrench(self, data: bytes) -> Optional[cdr.StampedValues]:
+        """Take the bytes of an external wrench; return it if accepted (else it is logged)."""
         lane = self._lane
         part = None if lane is None else lane.part(data, 6)
         if part is not None:
+            wrench = _new(cdr.StampedValues, part)
             rejection = self.processor.add_checked_wrench(*part)
         else:
             try:
                 wrench = cdr.decode_wrench_stamped(data)
             except cdr.CdrError as exc:
-                return self._undecodable(topics.EXTERNAL_WRENCH, exc)
+                self._undecodable(topics.EXTERNAL_WRENCH, exc)
+                return None
             rejection = self.processor.add_wrench(wrench)
         if rejection is not None:
             self._log(ERROR, f'external wrench ignored: {rejection.message}')
+            return None
+        return wrench
+
+    def _wrench(self, data: bytes) -> Messages:
+        self.add_wrench(data)
         return _NONE
 
     def _trajectory(self, data: bytes) -> Messages:

@@ -53,8 +53,7 @@ class WrenchState(enum.Enum):
     EXPIRED = 'expired'  # that wrench is older than the timeout: zero applies (warn)
 
 
-@dataclass(frozen=True)
-class WrenchLookup:
+class WrenchLookup(NamedTuple):
     """The wrench for one sample: ``wrench`` is the applied one (None = zero)."""
 
     state: WrenchState
@@ -64,6 +63,7 @@ class WrenchLookup:
 
 
 _ZERO = (0.0, 0.0, 0.0)
+_new = tuple.__new__  # a NamedTuple of a tuple, without its __new__'s argument parsing
 Load = Tuple[float, float, float, float, float, float, float]
 #: The load of a sample to which no wrench applies: zero, in the platform frame.
 NO_LOAD: Load = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
@@ -96,17 +96,15 @@ class WrenchBatch:
     def of(cls, lookups: Sequence[WrenchLookup]) -> 'WrenchBatch':
         """Return the batch of N one-sample lookups (the replay collects them)."""
         n = len(lookups)
-        force, moment = np.zeros((n, 3)), np.zeros((n, 3))
-        in_platform = np.ones(n, dtype=bool)  # a zero wrench: the frame does not matter
+        fresh = WrenchState.FRESH
+        loads = np.array([load_of(look.wrench) if look.state is fresh  # type: ignore[arg-type]
+                          else NO_LOAD for look in lookups], dtype=np.float64).reshape(n, 7)
+        in_platform = loads[:, 6] != 0.0  # a zero wrench: in the platform frame, as NO_LOAD
         expired = np.zeros(n, dtype=bool)
         stamps, ages = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
-        for i, look in enumerate(lookups):
-            if look.state is WrenchState.FRESH:
-                w = look.wrench
-                force[i], moment[i] = w.force, w.moment  # type: ignore[union-attr]
-                in_platform[i] = w.frame is WrenchFrame.PLATFORM  # type: ignore[union-attr]
-            elif look.state is WrenchState.EXPIRED:
-                expired[i], stamps[i], ages[i] = True, look.stamp_ns, look.age_ns
+        for i in [i for i, look in enumerate(lookups) if look.state is WrenchState.EXPIRED]:
+            expired[i], stamps[i], ages[i] = True, lookups[i].stamp_ns, lookups[i].age_ns
+        force, moment = loads[:, 0:3], loads[:, 3:6]
         return cls(force, moment, in_platform, expired, stamps, ages)
 
 
@@ -130,7 +128,14 @@ class WrenchTracker:
 
     def add(self, stamp_ns: int, wrench: AppliedWrench) -> None:
         """Store a wrench stamped ``stamp_ns`` (a later one with the same stamp replaces it)."""
-        index = bisect.bisect_right(self._stamps, stamp_ns)
+        stamps = self._stamps
+        if not stamps or stamp_ns > stamps[-1]:  # the usual case: the newest, appended
+            stamps.append(stamp_ns)
+            self._wrenches.append(wrench)
+            if len(stamps) > self.history:
+                del stamps[0], self._wrenches[0]
+            return
+        index = bisect.bisect_right(stamps, stamp_ns)
         if index > 0 and self._stamps[index - 1] == stamp_ns:
             self._wrenches[index - 1] = wrench
             return
@@ -153,7 +158,7 @@ class WrenchTracker:
         age = stamp_ns - wrench_stamp
         if age > self.timeout_ns:
             return WrenchLookup(WrenchState.EXPIRED, None, wrench_stamp, age)
-        return WrenchLookup(WrenchState.FRESH, self._wrenches[0], wrench_stamp, age)
+        return _new(WrenchLookup, (WrenchState.FRESH, self._wrenches[0], wrench_stamp, age))
 
     def lookup_times(self, times_ns: np.ndarray) -> WrenchBatch:
         """
