@@ -33,7 +33,8 @@ from pm5dyn_ros.core import (
 from pm5dyn_ros.core import kernel, WrenchFrame
 from pm5dyn_ros.core.kinematics import platform_motion, quaternion_from_matrix
 from pm5dyn_ros.pipeline import (
-    apply_parameter_changes, ConfigError, MessageProcessor, NODE_PARAMETERS, PipelineConfig,
+    apply_parameter_changes, ConfigError, lane, MessageProcessor, NODE_PARAMETERS,
+    PipelineConfig,
 )
 from pm5dyn_ros.pipeline.diagnostics import DiagnosticsReporter, ERROR, OK, WARN
 import pytest
@@ -400,6 +401,7 @@ def test_diagnostics_levels_and_content():
     assert rep.level == OK and rep.message == '3 samples computed'
     assert values['samples_computed'] == '3'
     assert values['dynamics_implementation'] == kernel.backend()
+    assert values['fast_lane'] == ('on' if lane.available() else 'off')
     assert float(values['compute_time_p50_us']) > 0.0
     assert float(values['compute_time_p99_us']) >= float(values['compute_time_p50_us'])
     assert float(values['last_condition_number']) > 1.0

@@ -91,7 +91,8 @@ class DynamicsNode(Node):
         self.get_logger().info(
             f'ready: model with platform mass {model.platform.mass:g} kg, frames '
             f'{config.base_frame!r}/{config.platform_frame!r}, QoS reliable depth '
-            f'{config.qos_depth}, dynamics: {kernel.backend()}')
+            f'{config.qos_depth}, dynamics: {kernel.backend()}, fast lane: '
+            f'{"on" if self._wire.fast else "off"}')
         if kernel.backend() == 'python':
             self.get_logger().warning(
                 'the compiled dynamics kernel is not built: the Python implementation runs, '

@@ -35,6 +35,7 @@ import math
 from typing import List, Tuple
 
 from pm5dyn_ros.core import kernel
+from pm5dyn_ros.pipeline import lane
 from pm5dyn_ros.pipeline.counters import Counters
 
 OK, WARN, ERROR = 0, 1, 2
@@ -115,6 +116,7 @@ def diagnostic_values(stats: Counters) -> Tuple[Tuple[str, str], ...]:
     values: List[Tuple[str, str]] = [
         ('samples_computed', str(stats.computed)),
         ('dynamics_implementation', kernel.backend()),
+        ('fast_lane', 'on' if lane.available() else 'off'),
         ('samples_dropped_incomplete', str(stats.dropped_incomplete)),
         ('samples_rejected', str(sum(stats.rejected.values()))),
     ]
