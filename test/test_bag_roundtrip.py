@@ -213,6 +213,10 @@ def test_block_written_bag_equals_the_message_by_message_one(
     in_bag = tmp_path / 'in'
     assert run_module('trajectory', in_bag, '--case', 'b', '--rate', 1000,
                       '--duration', 3).returncode == 0
+    from pm5dyn_ros.offline import mcap_block
+    from pm5dyn_ros.offline.bagio import BagWriter
+    with BagWriter(tmp_path / 'probe') as probe:  # this rosbags takes blocks (or we'd know)
+        assert mcap_block.supports(probe._writer)
     _replay_in_process(in_bag, tmp_path / 'blocks', True, monkeypatch)
     _replay_in_process(in_bag, tmp_path / 'messages', False, monkeypatch)
     blocks, messages = _raw_messages(tmp_path / 'blocks'), _raw_messages(tmp_path / 'messages')
