@@ -119,3 +119,14 @@ def test_no_footer_is_left_to_rosbags(tmp_path: Path) -> None:
     raw = path.read_bytes()
     path.write_bytes(raw[:len(raw) // 2])
     assert mcap_read.open_indexed(path) is None
+
+
+def test_a_long_merge_comes_in_several_lists(tmp_path: Path) -> None:
+    """Overlapping chunks of 10 000 messages: lists of MERGED_BATCH, rosbags' order."""
+    path = tmp_path / 'x.mcap'
+    write(path, streams('shuffled', 10_000), 'NONE', 20_000)
+    topics = ['/t0', '/t1', '/t2']
+    with BagReader(path) as b:
+        sizes = [len(batch) for batch in b.raw_batches(topics)]
+    assert sizes[0] == mcap_read.MERGED_BATCH and sum(sizes) == 10_000 and len(sizes) == 3
+    assert our_messages(path, topics) == rosbags_messages(path, topics)

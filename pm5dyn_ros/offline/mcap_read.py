@@ -41,6 +41,8 @@ import struct
 from typing import Any, BinaryIO, Dict, Iterator, List, Mapping, NamedTuple, Optional, Tuple
 
 MAGIC = b'\x89MCAP0\r\n'
+#: Messages per list when chunks overlap in time and are merged.
+MERGED_BATCH = 4096
 FOOTER, CHANNEL, MESSAGE, CHUNK_INDEX = 0x02, 0x04, 0x05, 0x08
 _RECORD = struct.Struct('<BQ')
 _FOOTER = struct.Struct('<BQQQI')
@@ -94,8 +96,9 @@ class IndexedMcap:
         """
         Yield (``channels[id]``, log time, data) of the ``channels`` in rosbags' order.
 
-        In lists, one per chunk read (so the caller's loop is the only one per message);
-        ``channels`` maps a channel id to what stands for it (its topic).
+        In lists, one per chunk read, or of ``MERGED_BATCH`` when chunks overlap (so the
+        caller's loop is the only one per message); ``channels`` maps a channel id to what
+        stands for it (its topic).
         """
         chunks = [c for c in self.chunks if not channels.keys().isdisjoint(c.channels)]
         latest = -1
@@ -109,7 +112,15 @@ class IndexedMcap:
             return
         # heapq.merge keeps the order of its inputs for equal times: the earlier chunk first
         merged = heapq.merge(*(self._lazy(c, channels) for c in chunks), key=_TIME)
-        yield [m for m in merged if m[0] is not _STAND_IN]
+        batch: List[Tuple[Any, int, bytes]] = []
+        for m in merged:  # in lists of MERGED_BATCH: memory stays that of a few chunks
+            if m[0] is not _STAND_IN:
+                batch.append(m)
+                if len(batch) == MERGED_BATCH:
+                    yield batch
+                    batch = []
+        if batch:
+            yield batch
 
     def _lazy(self, c: ChunkIndex, channels: Mapping[int, Any]
               ) -> Iterator[Tuple[Any, int, bytes]]:
