@@ -87,13 +87,6 @@ static inline vec3 rotate(const mat3 *m, vec3 v) {
   return v3(vdot(m->r0, v), vdot(m->r1, v), vdot(m->r2, v));
 }
 
-/* Python's float % (floored: the result takes the divisor's sign). */
-static inline double py_mod(double a, double b) {
-  double r = fmod(a, b);
-  if (r != 0.0 && ((b < 0.0) != (r < 0.0))) r += b;
-  return r;
-}
-
 /* Python's min(a, b) for two floats: a unless b < a. */
 static inline double py_min(double a, double b) { return b < a ? b : a; }
 
@@ -127,8 +120,8 @@ static double solve_gamma(const double *P, vec3 p, double sa, double ca, double 
   double phi = atan2(b, a);
   double lo = ratio > -1.0 ? ratio : -1.0;  /* min(1, max(-1, ratio)) as Python */
   double delta = acos(lo < 1.0 ? lo : 1.0);
-  double g1 = py_mod(phi + delta + PI, TWO_PI) - PI;
-  double g2 = py_mod(phi - delta + PI, TWO_PI) - PI;
+  double g1 = pm5dyn_py_mod(phi + delta + PI, TWO_PI) - PI;
+  double g2 = pm5dyn_py_mod(phi - delta + PI, TWO_PI) - PI;
   double gamma = fabs(g1) <= fabs(g2) ? g1 : g2;
   *ok = good && fabs(gamma) < HALF_PI;
   return gamma;

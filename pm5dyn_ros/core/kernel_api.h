@@ -17,7 +17,8 @@
 /*
  * The kernel's C interface for other extensions (pipeline/_lane.c): the
  * ``_C_API`` capsule of pm5dyn_ros.core._kernel points to one of these. The
- * widths are the row layouts of pm5dyn_ros/core/kernel.py.
+ * widths are the row layouts of pm5dyn_ros/core/kernel.py. Include after
+ * <math.h>.
  */
 
 #ifndef PM5DYN_KERNEL_API_H
@@ -35,5 +36,13 @@ typedef struct {
    * input_width inputs, output_width results */
   void (*solve)(const double *parameters, const double *input, double *output);
 } pm5dyn_kernel_api;
+
+/* Python's float % (floored: the result takes the divisor's sign), for the angle wraps
+ * the kernel and the lane transcribe from Python. */
+static inline double pm5dyn_py_mod(double a, double b) {
+  double r = fmod(a, b);
+  if (r != 0.0 && ((b < 0.0) != (r < 0.0))) r += b;
+  return r;
+}
 
 #endif

@@ -330,17 +330,6 @@ static int decode_trajectory(Lane *self, const unsigned char *d, Py_ssize_t size
 
 /* ------------------------------------------------------------------ computing */
 
-/* Python's float % (sign of the divisor), for rules.yaw_disagrees. */
-static inline double py_mod(double a, double b) {
-  double mod = fmod(a, b);
-  if (mod != 0.0) {
-    if ((b < 0.0) != (mod < 0.0)) mod += b;
-  } else {
-    mod = copysign(0.0, b);
-  }
-  return mod;
-}
-
 /* Project and solve row k under the load; 1 if no sample rule objects (compute.judge:
  * the Euler singularity, the Status flags, the yaw rule). */
 static int solve_row(Lane *self, Py_ssize_t k, const double *load) {
@@ -354,7 +343,7 @@ static int solve_row(Lane *self, Py_ssize_t k, const double *load) {
   api->solve(self->params, in, row);
   double beta = task[self->col[T_BETA]];
   if (!(fabs(beta) <= self->beta_limit) || row[self->col[C_STATUS]] != 0.0) return 0;
-  double dyaw = py_mod(task[self->col[T_GAMMA]] - row[self->col[C_GAMMA]] + PI, TWO_PI) - PI;
+  double dyaw = pm5dyn_py_mod(task[self->col[T_GAMMA]] - row[self->col[C_GAMMA]] + PI, TWO_PI) - PI;
   double drate = task[self->col[T_GAMMA_D]] - row[self->col[C_GAMMA_D]];
   return !(fabs(dyaw) > self->yaw_tol || fabs(drate) > self->yaw_rate_tol);
 }

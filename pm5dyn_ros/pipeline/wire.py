@@ -68,22 +68,21 @@ class WireProcessor:
         self.processor = DynamicsProcessor(model, config)
         self._log = log if log is not None else (lambda level, text: None)
         self._fast = fast
-        self._encoder = self._make_encoder(config)
-        self._lane = self._make_lane(model, config)
+        self._configure_outputs(model, config)
         self._handlers: Dict[str, Callable[[bytes], Messages]] = {
             topics.DESIRED_POSE: lambda data: self._complete(self.pair(POSE, data)),
             topics.DESIRED_TWIST: lambda data: self._complete(self.pair(TWIST, data)),
             topics.DESIRED_ACCEL: lambda data: self._complete(self.pair(ACCEL, data)),
             topics.EXTERNAL_WRENCH: self._wrench, topics.DESIRED_TRAJECTORY: self._trajectory}
 
-    @staticmethod
-    def _make_encoder(config: PipelineConfig) -> cdr.OutputEncoder:
-        return cdr.OutputEncoder(config.joint_names, config.base_frame, config.constraint_joint)
-
-    def _make_lane(self, model: Model, config: PipelineConfig) -> Any:
+    def _configure_outputs(self, model: Model, config: PipelineConfig) -> None:
+        """Lay out the outputs and build the lane for a model and config."""
+        self._encoder = cdr.OutputEncoder(config.joint_names, config.base_frame,
+                                          config.constraint_joint)
+        # a three-topic sample's joint_trajectory time_from_start for the lane (-1: none)
         self._sample_tfs_ns = (seconds_to_ns(config.trajectory_time_from_start)
                                if config.publish_joint_trajectory else -1)
-        return make_lane(model, config, self._encoder) if self._fast else None
+        self._lane: Any = make_lane(model, config, self._encoder) if self._fast else None
 
     @property
     def fast(self) -> bool:
@@ -94,8 +93,7 @@ class WireProcessor:
         """Use a new (validated) model and config from the next message on."""
         self.processor.set_model(model)
         self.processor.set_config(config)
-        self._encoder = self._make_encoder(config)
-        self._lane = self._make_lane(model, config)
+        self._configure_outputs(model, config)
 
     def handle(self, topic: str, data: bytes) -> Messages:
         """Take the bytes of one input message on ``topic``; return the messages to publish."""

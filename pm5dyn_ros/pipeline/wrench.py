@@ -213,8 +213,7 @@ class WrenchTracker:
             return NO_LOAD
         if last_ns - stamps[index - 1] > self.timeout_ns:
             return None
-        if index > 1:
-            del stamps[:index - 1], self._wrenches[:index - 1]
+        self.forget_before(first_ns)
         return load_of(self._wrenches[0])
 
     def forget_before(self, stamp_ns: int) -> None:
