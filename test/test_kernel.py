@@ -29,6 +29,7 @@ from pm5dyn_ros.core import (
     model_from_parameters, MODEL_PARAMETERS, WrenchFrame,
 )
 from pm5dyn_ros.core.kinematics import task_from_platform, task_rows_from_platform
+from pm5dyn_ros.pipeline import lane
 import pytest
 
 compiled = pytest.mark.skipif(kernel.COMPILED is None,
@@ -219,7 +220,24 @@ def test_backend_choice_is_reported() -> None:
     assert kernel.backend() == ('python' if kernel.COMPILED is None else 'compiled')
     if os.environ.get('PM5DYN_KERNEL') == 'compiled':
         assert kernel.COMPILED is not None
+        assert lane.available(), 'PM5DYN_KERNEL=compiled: the fast lane must be built too'
     if os.environ.get('PM5DYN_KERNEL') == 'python':
         assert kernel.COMPILED is None
     with pytest.raises(ImportError, match='use auto, python or compiled'):
         kernel._load('fast')
+
+
+def test_a_lane_that_did_not_build_fails_when_demanded(monkeypatch: pytest.MonkeyPatch) -> None:
+    """PM5DYN_KERNEL=compiled turns a missing fast lane into an ImportError (CI's guard)."""
+    if kernel.COMPILED is None:
+        pytest.skip('the compiled kernel is not in use')
+
+    def not_built(name: str) -> None:
+        raise ImportError(f'{name} is not built')
+
+    monkeypatch.setattr(kernel, 'import_extension', not_built)
+    monkeypatch.setattr(kernel, 'CHOICE', 'auto')
+    assert lane._load() is None  # auto: the Python path runs
+    monkeypatch.setattr(kernel, 'CHOICE', 'compiled')
+    with pytest.raises(ImportError, match='_lane is not built'):
+        lane._load()

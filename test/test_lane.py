@@ -84,9 +84,9 @@ class Pair:
 
 
 def counters(wire: WireProcessor) -> Dict[str, Any]:
-    """Return every counter but the compute times (which differ by nature)."""
+    """Return every counter but the compute times and the lane's own (differ by nature)."""
     snap = dataclasses.asdict(wire.processor.stats())
-    for name in ('compute_time_us', 'trajectory_time_us'):
+    for name in ('compute_time_us', 'trajectory_time_us', 'lane_decoded', 'lane_computed'):
         del snap[name]
     return {k: (repr(v) if isinstance(v, float) else v) for k, v in snap.items()}
 
@@ -122,7 +122,8 @@ def sample(stamp_ns: int, row: np.ndarray, frames: Sequence[str] = ('base',) * 3
 
 def test_lane_answers_the_circle_with_the_python_bytes() -> None:
     """One-point messages, chunks and three-topic samples: the lane answers all, alike."""
-    config = PipelineConfig(publish_joint_trajectory=True, trajectory_time_from_start=0.25)
+    config = PipelineConfig(publish_joint_trajectory=True, trajectory_time_from_start=0.25,
+                            wrench_timeout=100.0)  # the one wrench applies to every sample
     pair = Pair(config)
     stamps = (TIMES * NS).astype(np.int64).tolist()
     events: List[Event] = [wrench(0)]
@@ -143,6 +144,12 @@ def test_lane_answers_the_circle_with_the_python_bytes() -> None:
     assert pieces.decode(events[1][1]) is not None
     assert pieces.points(*((0.0,) * 6 + (1.0,))) is not None
     assert fast.processor.counters.computed == 100 + 3 * 108 + 100
+    # ... and says so in its counters: every message decoded by it, every output from it
+    stats = fast.processor.stats()
+    assert stats.lane_decoded == len(events)
+    assert stats.lane_computed == 100 + 9 + 100
+    slow = pair.wires[False].processor.stats()
+    assert (slow.lane_decoded, slow.lane_computed) == (0, 0)
 
 
 def test_reconfigure_rebuilds_the_lane() -> None:

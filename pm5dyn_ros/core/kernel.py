@@ -20,7 +20,8 @@ as one row of ``OUTPUT_WIDTH`` doubles laid out by ``OUTPUT_LAYOUT``, status fla
 included, so the packaging and NaN-masking in ``dynamics`` are shared. The environment
 variable ``PM5DYN_KERNEL`` chooses: ``auto`` (default: compiled when built, else
 Python), ``python`` (the Python reference implementation), ``compiled`` (the kernel, and
-an ImportError if it was not built). It is read once, at import.
+an ImportError if it was not built; the fast lane too, ``pipeline.lane``). It is read
+once, at import (``CHOICE``).
 """
 
 from __future__ import annotations
@@ -124,8 +125,10 @@ def _load(choice: str) -> Optional[ModuleType]:
     return _kernel
 
 
+#: ``PM5DYN_KERNEL`` as read at import: 'auto', 'python' or 'compiled'.
+CHOICE = os.environ.get('PM5DYN_KERNEL', 'auto')
 #: The compiled module, or None when the Python implementation runs.
-COMPILED: Optional[ModuleType] = _load(os.environ.get('PM5DYN_KERNEL', 'auto'))
+COMPILED: Optional[ModuleType] = _load(CHOICE)
 
 
 def backend() -> str:

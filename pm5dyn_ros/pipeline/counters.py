@@ -48,6 +48,8 @@ class Counters:
     trajectories_rejected: int = 0    # ... not published
     trajectories_partial: int = 0     # ... published without their rejected points
     trajectory_points_withheld: int = 0  # good points not published with a rejected message
+    lane_decoded: int = 0             # input messages the fast lane decoded and checked
+    lane_computed: int = 0            # samples and trajectory messages the fast lane answered
     last_condition_number: float = math.nan
     last_min_stroke_margin: float = math.nan
     last_min_stroke_margin_leg: int = 0

@@ -41,7 +41,9 @@ when no rule has anything to say. ``test/test_lane.py`` checks that the two path
 the same bytes and the same counters, message for message, on valid and broken inputs.
 
 The lane is used when both extensions are built and the compiled kernel is in use
-(``PM5DYN_KERNEL`` is not ``python``); ``available()`` says whether it is.
+(``PM5DYN_KERNEL`` is not ``python``); ``available()`` says whether it is. With
+``PM5DYN_KERNEL=compiled`` (as CI runs) a lane that was not built is an ImportError, as
+the kernel is.
 """
 
 from __future__ import annotations
@@ -74,6 +76,8 @@ def _load() -> Optional[ModuleType]:
     try:
         return kernel.import_extension('pm5dyn_ros.pipeline._lane')
     except ImportError:
+        if kernel.CHOICE == 'compiled':  # CI: a lane that did not build is a failure
+            raise
         return None
 
 

@@ -116,6 +116,7 @@ class WireProcessor:
         if lane is not None:
             part = lane.part(data, _COUNTS[kind])
             if part is not None:
+                self.processor.counters.lane_decoded += 1
                 return self.processor.pair_checked(kind, *part)
         try:
             decoded = _DECODERS[kind](data)
@@ -130,6 +131,7 @@ class WireProcessor:
         part = None if lane is None else lane.part(data, 6)
         if part is not None:
             wrench = _new(cdr.StampedValues, part)
+            self.processor.counters.lane_decoded += 1
             rejection = self.processor.add_checked_wrench(*part)
         else:
             try:
@@ -155,11 +157,13 @@ class WireProcessor:
             if decoded is not None:
                 count, first, second, last = decoded
                 proc = self.processor
+                proc.counters.lane_decoded += 1
                 proc.observe_trajectory(first, second, last)
                 load = proc.wrenches.uniform(first, last)
                 out = None if load is None else lane.points(*load)
                 if out is not None:
                     proc.accept_points(count, start, out[2])
+                    proc.counters.lane_computed += 1
                     return [(topics.JOINT_TRAJECTORY, out[0]),
                             (topics.CONSTRAINT_TORQUE_TRAJECTORY, out[1])]
                 return self.trajectory_messages(proc.process_trajectory(
@@ -188,6 +192,7 @@ class WireProcessor:
                                                         load)
             if out is not None:
                 proc.accept_sample(start, out[5])
+                proc.counters.lane_computed += 1
                 messages = [(topics.FORCES, out[0]), (topics.JOINT_STATE, out[1]),
                             (topics.CONSTRAINT_TORQUE, out[2]),
                             (topics.CONSTRAINT_TORQUE_SCALAR, out[3])]
