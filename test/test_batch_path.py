@@ -97,10 +97,6 @@ def counters(proc: DynamicsProcessor) -> Dict[str, Any]:
     snap = dataclasses.asdict(proc.stats())
     for name in ('compute_time_us', 'trajectory_time_us', 'last_rejection', 'last_warning'):
         del snap[name]
-    # The live path notes no geometry of an Euler-singular sample, the batch path does.
-    for name in ('last_min_stroke_margin_leg', 'last_min_stroke_margin',
-                 'last_condition_number'):
-        del snap[name]
     return {k: (repr(v) if isinstance(v, float) else v) for k, v in snap.items()}
 
 

@@ -150,29 +150,29 @@ def test_all_permutations_of_one_sample_complete_once():
 
 def test_wrench_none_before_any():
     tr = WrenchTracker(timeout_ns=100)
-    assert tr.lookup(5).state is WrenchState.NONE
+    assert tr.take(5).state is WrenchState.NONE
     tr.add(10, 'w10')
-    assert tr.lookup(5).state is WrenchState.NONE  # later than the sample: not applied
+    assert tr.take(5).state is WrenchState.NONE  # later than the sample: not applied
 
 
 def test_wrench_latest_not_later_than_sample():
     tr = WrenchTracker(timeout_ns=100)
     for t in (10, 20, 30):
         tr.add(t, f'w{t}')
-    look = tr.lookup(25)
+    look = tr.take(25)
     assert look.state is WrenchState.FRESH and look.wrench == 'w20'
     assert look.stamp_ns == 20 and look.age_ns == 5
-    assert tr.lookup(30).wrench == 'w30'
+    assert tr.take(30).wrench == 'w30'
 
 
 def test_wrench_expires_to_zero_with_flag():
     tr = WrenchTracker(timeout_ns=100)
     tr.add(0, 'w0')
-    assert tr.lookup(100).state is WrenchState.FRESH
-    look = tr.lookup(101)
+    assert tr.take(100).state is WrenchState.FRESH
+    look = tr.take(101)
     assert look.state is WrenchState.EXPIRED and look.wrench is None and look.age_ns == 101
     tr.add(150, 'w150')
-    assert tr.lookup(160).wrench == 'w150'
+    assert tr.take(160).wrench == 'w150'
 
 
 def test_wrench_out_of_order_and_duplicate_stamps():
@@ -180,22 +180,22 @@ def test_wrench_out_of_order_and_duplicate_stamps():
     tr.add(30, 'a30')
     tr.add(10, 'a10')
     tr.add(30, 'b30')
-    assert tr.lookup(15).wrench == 'a10'
-    assert tr.lookup(35).wrench == 'b30'
+    assert tr.take(15).wrench == 'a10'
+    assert tr.take(35).wrench == 'b30'
 
 
 def test_wrench_history_bounded():
     tr = WrenchTracker(timeout_ns=10**9, history=3)
     for t in range(10):
         tr.add(t, t)
-    assert tr.lookup(100).wrench == 9
-    assert tr.lookup(100).state is WrenchState.FRESH
+    assert tr.take(100).wrench == 9
+    assert tr.take(100).state is WrenchState.FRESH
     with pytest.raises(ValueError):
         WrenchTracker(timeout_ns=-1)
 
 
 def test_lookup_of_many_stamps_equals_one_at_a_time():
-    """lookup_times (a trajectory's points) follows the rule of lookup for every stamp."""
+    """take_times (a trajectory's points) follows the rule of take for every stamp."""
     wrenches = {t: AppliedWrench(WrenchFrame.PLATFORM if t % 20 else WrenchFrame.BASE,
                                  (float(t), 0.0, 0.0), (0.0, float(-t), 1.0))
                 for t in (10, 20, 30, 55)}
@@ -204,12 +204,12 @@ def test_lookup_of_many_stamps_equals_one_at_a_time():
         many = WrenchTracker(timeout_ns=timeout)
         for t, w in wrenches.items():
             many.add(t, w)
-        batch = many.lookup_times(stamps)
+        batch = many.take_times(stamps)
         for i, stamp in enumerate(stamps.tolist()):
             one = WrenchTracker(timeout_ns=timeout)
             for t, w in wrenches.items():
                 one.add(t, w)
-            look = one.lookup(stamp)
+            look = one.take(stamp)
             assert batch.expired[i] == (look.state is WrenchState.EXPIRED), (timeout, stamp)
             if look.state is WrenchState.FRESH:
                 assert tuple(batch.force[i]) == look.wrench.force

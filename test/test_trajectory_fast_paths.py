@@ -15,7 +15,7 @@
 The desired_trajectory input's edge cases: times, readers, wrenches.
 
 Unnormalised input durations (normalised outputs), partial output, rclpy-like keyword-only
-classes in the builder, the one-point float reader against the field-by-field rule, the
+classes in the builder, a one-point message against the same point in a chunk, the
 one-wrench lookup of a trajectory's points, and the batch rules when some points are
 refused before computing.
 """
@@ -31,7 +31,7 @@ from pm5dyn_ros.codec.objects import trajectory_rows
 from pm5dyn_ros.codec.stamps import stamp_to_ns
 from pm5dyn_ros.core import default_model, inverse_dynamics
 from pm5dyn_ros.pipeline import MessageError, MessageProcessor, PipelineConfig
-from pm5dyn_ros.pipeline.rules import checked_point, checked_trajectory, STAND_IN_ROW
+from pm5dyn_ros.pipeline.rules import checked_trajectory, STAND_IN_ROW
 import pytest
 from rosbags.typesys import get_typestore, Stores
 
@@ -153,52 +153,60 @@ def _points(msg, copies):
     return trajectory_rows(msg, 'platform')
 
 
-def test_float_reader_equals_the_array_reader():
+def _one(msg):
+    """Return the checked row of a one-point message, or raise its point's error."""
+    rows, errors = checked_trajectory(trajectory_rows(msg, 'platform'), 1e-3)
+    if errors:
+        raise errors[0][1]
+    return tuple(rows[0].tolist())
+
+
+def test_one_point_equals_the_same_point_in_a_chunk():
     msg = _one_point()
-    v = checked_point(trajectory_rows(msg, 'platform'), 0, 1e-3)
+    v = _one(msg)
     rows, errors = checked_trajectory(_points(msg, 2), 1e-3)
     assert [e.code for _, e in errors] == ['time_not_increasing']  # the same point twice
-    assert v == tuple(rows[0]) == tuple(rows[1]) and all(type(c) is float for c in v)
+    assert v == tuple(rows[0]) == tuple(rows[1])
+    msg = _one_point()
     q = msg.points[0].transforms[0].rotation
     q.x, q.y, q.z, q.w = q.x * 1.0005, q.y * 1.0005, q.z * 1.0005, q.w * 1.0005
-    v = checked_point(trajectory_rows(msg, 'platform'), 0, 1e-3)
+    v = _one(msg)
     assert math.sqrt(sum(c * c for c in v[3:7])) == pytest.approx(1.0, abs=1e-15)
 
 
-def test_float_reader_accepts_finite_numbers_whose_sum_overflows():
+def test_one_point_accepts_finite_numbers_whose_sum_overflows():
     msg = _one_point()
     msg.points[0].velocities[0].linear.x = 1e308
     msg.points[0].velocities[0].linear.y = 1e308
-    v = checked_point(trajectory_rows(msg, 'platform'), 0, 1e-3)
+    v = _one(msg)
     assert v[7:9] == (1e308, 1e308)
 
 
 @pytest.mark.parametrize('edit,field,code', [
     (('accelerations', 'angular', 'z', math.inf),
-     'desired_trajectory.points[3].accelerations[0].angular.z', 'invalid_input'),
+     'desired_trajectory.points[0].accelerations[0].angular.z', 'invalid_input'),
     (('transforms', 'translation', 'y', math.nan),
-     'desired_trajectory.points[3].transforms[0].translation.y', 'invalid_input'),
+     'desired_trajectory.points[0].transforms[0].translation.y', 'invalid_input'),
     (('transforms', 'rotation', 'w', 3.0),
-     'desired_trajectory.points[3].transforms[0].rotation', 'unnormalized_quaternion'),
+     'desired_trajectory.points[0].transforms[0].rotation', 'unnormalized_quaternion'),
 ])
-def test_float_reader_names_the_bad_field(edit, field, code):
+def test_one_point_names_the_bad_field(edit, field, code):
     msg = _one_point()
     group, part, axis, value = edit
     setattr(getattr(getattr(msg.points[0], group)[0], part), axis, value)
-    decoded = _points(msg, 4)
     with pytest.raises(MessageError) as info:
-        checked_point(decoded, 3, 1e-3)
+        _one(msg)
     assert info.value.field == field and info.value.code == code
-    _, errors = checked_trajectory(decoded, 1e-3)
-    assert [str(e) for _, e in errors] == [str(info.value).replace('points[3]', f'points[{k}]')
+    _, errors = checked_trajectory(_points(msg, 4), 1e-3)
+    assert [str(e) for _, e in errors] == [str(info.value).replace('points[0]', f'points[{k}]')
                                            for k in range(4)]
 
 
-def test_float_reader_names_a_missing_entry():
+def test_one_point_names_a_missing_entry():
     msg = _one_point()
     msg.points[0].accelerations = []
     with pytest.raises(MessageError) as info:
-        checked_point(trajectory_rows(msg, 'platform'), 0, 1e-3)
+        _one(msg)
     assert info.value.field == 'desired_trajectory.points[0].accelerations'
 
 
@@ -233,7 +241,7 @@ def test_one_wrench_for_every_point(frame):
     proc = MessageProcessor(MODEL, types=TYPES)
     proc.add_wrench(wrench_message(TYPES, STAMP - 10, frame, (1.0, 2.0, 3.0), (4.0, 5.0, 6.0)))
     times = STAMP + np.arange(5, dtype=np.int64) * 1000
-    w = proc.processor.wrenches.lookup_times(times)
+    w = proc.processor.wrenches.take_times(times)
     np.testing.assert_array_equal(w.force, np.tile([1.0, 2.0, 3.0], (5, 1)))
     np.testing.assert_array_equal(w.moment, np.tile([4.0, 5.0, 6.0], (5, 1)))
     assert w.in_platform.tolist() == [frame == 'platform'] * 5

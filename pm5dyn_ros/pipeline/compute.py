@@ -19,7 +19,8 @@ inverse dynamics (two kernel calls: ``task_rows_from_platform`` and ``solve_rows
 three-topic sample, a point of a one-point desired_trajectory message, a chunk and a
 replay batch all go through the same code. ``judge`` applies the sample rules (Euler
 singularity, the core's status, the yaw rule) to the results, and ``compute_batch`` does
-both for N samples with their external wrenches and counts the warnings.
+both for N samples with their external wrenches and counts the warnings. One sample is
+the case N = 1: there is no second, float form of a rule here.
 """
 
 from __future__ import annotations
@@ -40,7 +41,7 @@ from pm5dyn_ros.pipeline.rules import (
     euler_rejection, euler_singular, FieldNames, Notice, Rejection, status_rejection,
     yaw_disagrees, yaw_text,
 )
-from pm5dyn_ros.pipeline.wrench import load_of, NO_LOAD, WrenchBatch, WrenchLookup, WrenchState
+from pm5dyn_ros.pipeline.wrench import WrenchBatch
 
 _STATUS = kernel.COLUMN['status']
 _GAMMA, _GAMMA_D = kernel.COLUMN['gamma'], kernel.COLUMN['gamma_d']
@@ -180,53 +181,6 @@ class SampleOutcome:
         return None if self.computed is None else self.computed.result_at(0)
 
 
-def compute_one(model: Model, config: PipelineConfig, counters: Counters, stamp_ns: int,
-                motion: Sequence[float], wrench: WrenchLookup, names: FieldNames
-                ) -> SampleOutcome:
-    """
-    Compute one validated motion (19 values) under its wrench lookup and judge it.
-
-    The float form of ``compute_batch``: the same rules and texts on Python floats, one
-    kernel call for the projection and one for the dynamics, no arrays but the result
-    row. Rejections are not counted here, warnings are.
-    """
-    notices: List[Notice] = []
-    if wrench.state is WrenchState.FRESH:
-        loads = load_of(wrench.wrench)  # type: ignore[arg-type]
-    else:
-        loads = NO_LOAD
-        if wrench.state is WrenchState.EXPIRED:
-            counters.wrench_expired += 1
-            notices.append(expired_notice(counters, config, stamp_ns, wrench.stamp_ns,
-                                          wrench.age_ns))
-    computed = Computed(*solve_motions(model, np.array([motion]), np.array([loads])))
-    task = computed.task[0].tolist()
-    beta = task[4]
-    if not abs(beta) <= np.pi / 2 or euler_singular(beta):
-        return SampleOutcome(stamp_ns, None, euler_rejection(names, motion[3:7]),
-                             tuple(notices))
-    row = computed.rows[0]
-    r = row.tolist()
-    status = int(r[_STATUS])
-    if not status & MEANINGLESS:
-        counters.note_geometry(r[_MARGIN], r[_COND])
-    if status:
-        return SampleOutcome(stamp_ns, computed, status_rejection(
-            model, names, task[0:5], package_row(row)), tuple(notices))
-    gamma, gamma_d = r[_GAMMA], r[_GAMMA_D]
-    if yaw_disagrees(config.yaw_tolerance, config.yaw_rate_tolerance, task[15], task[16],
-                     gamma, gamma_d):
-        text = yaw_text(names, config.yaw_tolerance, config.yaw_rate_tolerance, task[15],
-                        task[16], gamma, gamma_d)
-        if config.strict_yaw:
-            return SampleOutcome(stamp_ns, computed, Rejection(
-                'yaw_disagreement', text + ' (strict_yaw)'), tuple(notices))
-        counters.yaw_warnings += 1
-        notices.append(warn(counters, 'yaw_disagreement',
-                            text + ': the constrained values are used'))
-    return SampleOutcome(stamp_ns, computed, None, tuple(notices))
-
-
 @dataclass(frozen=True)
 class BatchOutcome:
     """
@@ -256,16 +210,12 @@ def compute_batch(model: Model, config: PipelineConfig, counters: Counters,
     Compute N samples, judge them and count their warnings (not their rejections).
 
     ``refused`` are the samples rejected before computing (their motion rows hold a
-    stand-in). One yaw notice per disagreeing sample and one expired-wrench notice per
-    batch are returned; the counters count every one.
+    stand-in). One expired-wrench notice per batch and one yaw notice per disagreeing
+    sample are returned, in that order; the counters count every one.
     """
     computed = compute(model, motions, wrenches)
     verdict = judge(model, config, computed, motions, names, refused)
-    notices = [warn(counters, 'yaw_disagreement', text) for _, text in verdict.yaw_disagreements]
-    counters.yaw_warnings += len(verdict.yaw_disagreements)
-    bad = dict(refused)
-    bad.update(verdict.rejections)
-    n = times_ns.shape[0]
+    notices: List[Notice] = []
     if wrenches.expired.any():
         expired = wrenches.expired.copy()
         expired[list(refused)] = False
@@ -275,15 +225,23 @@ def compute_batch(model: Model, config: PipelineConfig, counters: Counters,
             notices.append(expired_notice(counters, config, int(times_ns[i]),
                                           int(wrenches.wrench_stamp_ns[i]),
                                           int(wrenches.age_ns[i])))
+    notices += [warn(counters, 'yaw_disagreement', text)
+                for _, text in verdict.yaw_disagreements]
+    counters.yaw_warnings += len(verdict.yaw_disagreements)
+    bad = dict(refused)
+    bad.update(verdict.rejections)
+    n = times_ns.shape[0]
     good = np.ones(n, dtype=bool)
     if bad:
         good[list(bad)] = False
     # The latest computed sample's geometry (a rejected one's too: a negative margin or a
-    # large condition number is what a monitor wants to see).
-    last = next((i for i in range(n - 1, -1, -1) if i not in refused), -1)
+    # large condition number is what a monitor wants to see), but none from a pose at the
+    # Euler singularity (its angles are undefined) or an unsolvable one.
+    last = next((i for i in range(n - 1, -1, -1) if i not in refused
+                 and (i not in bad or bad[i].code != 'euler_singularity')), -1)
     if last >= 0:
         row = computed.rows[last]
-        if not int(row[_STATUS]) & MEANINGLESS:  # no geometry from an unsolvable pose
+        if not int(row[_STATUS]) & MEANINGLESS:
             counters.note_geometry(row[_MARGIN], float(row[_COND]))
     return BatchOutcome(times_ns, computed, good, tuple(bad[i] for i in sorted(bad)),
                         tuple(notices))

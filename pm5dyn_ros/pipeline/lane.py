@@ -25,7 +25,7 @@ which every rule passes, in one or two C calls:
   ``rules.normalized_quaternion`` does) and increasing time_from_start. Returns (points,
   first, second and last point time in ns), else None.
 * ``points(*load)``: computes the decoded points under one load (force, moment,
-  platform-frame flag: what ``wrench.WrenchTracker.uniform`` gives) with the kernel's
+  platform-frame flag: what ``wrench.WrenchTracker.take_uniform`` gives) with the kernel's
   own functions and returns the joint_trajectory and constraint_trajectory bytes and
   the last point's geometry, or None when a sample rule objects (the Euler singularity,
   a Status flag, a yaw disagreement).

@@ -19,7 +19,7 @@ The dynamics node's processing, without rclpy: decoded inputs in, results out.
 (``codec.values.StampedValues``, from ``codec.cdr`` or ``codec.objects``): each part is
 checked on arrival (``rules``), paired by stamp (``pairing``) and, once its sample is
 complete, computed with the external wrench that applies (``wrench``) and judged
-(``compute.compute_one``). ``add_trajectory`` takes a decoded desired_trajectory message
+(``compute.compute_batch``, N = 1). ``add_trajectory`` takes a decoded desired_trajectory message
 (``trajectory.process_trajectory``). ``pair`` + ``process_samples`` is the batch form the
 replay uses. What comes out are results, never messages: the node encodes them to bytes
 (``codec.cdr``), library users to message objects (``MessageProcessor``).
@@ -37,7 +37,7 @@ from pm5dyn_ros.codec.topics import (
 )
 from pm5dyn_ros.codec.values import StampedValues, TrajectoryRows
 from pm5dyn_ros.core import Model, WrenchFrame
-from pm5dyn_ros.pipeline.compute import BatchOutcome, compute_batch, compute_one, SampleOutcome
+from pm5dyn_ros.pipeline.compute import BatchOutcome, compute_batch, SampleOutcome
 from pm5dyn_ros.pipeline.config import PipelineConfig
 from pm5dyn_ros.pipeline.counters import Counters, TimingWindow
 from pm5dyn_ros.pipeline.gaps import StampGaps
@@ -253,18 +253,21 @@ class DynamicsProcessor:
     def process(self, sample: Sample) -> SampleOutcome:
         """Compute one complete sample from ``pair``, with the wrench that applies now."""
         start = time.perf_counter_ns()
+        stamp = sample.stamp_ns
         refused = self._part_rejection(sample)
         if refused is not None:
-            return SampleOutcome(sample.stamp_ns, rejection=self.count_rejection(refused))
-        outcome = compute_one(self._model, self._config, self.counters, sample.stamp_ns,
-                              self._motion(sample), self.wrenches.lookup(sample.stamp_ns),
-                              _SAMPLE_NAMES)
-        if outcome.rejection is not None:
-            self.count_rejection(outcome.rejection)
-            return outcome
+            return SampleOutcome(stamp, rejection=self.count_rejection(refused))
+        out = compute_batch(self._model, self._config, self.counters,
+                            np.array([self._motion(sample)]), np.array([stamp]),
+                            WrenchBatch.of([self.wrenches.take(stamp)]), {},
+                            lambda i: _SAMPLE_NAMES)
+        if out.rejections:
+            first = out.rejections[0]
+            return SampleOutcome(stamp, out.computed, self.count_rejection(
+                Rejection(first.code, first.message)), out.notices)
         self.counters.computed += 1
         self._times.add(time.perf_counter_ns() - start)
-        return outcome
+        return SampleOutcome(stamp, out.computed, None, out.notices)
 
     def wrench_at(self, stamp_ns: int) -> WrenchLookup:
         """
@@ -273,7 +276,7 @@ class DynamicsProcessor:
         For ``process_samples``: call it when ``pair`` returns the sample, before later
         wrenches arrive (the rule of a live sample).
         """
-        return self.wrenches.lookup(stamp_ns)
+        return self.wrenches.take(stamp_ns)
 
     def process_samples(self, samples: Sequence[Sample],
                         wrenches: Sequence[WrenchLookup]) -> BatchOutcome:

@@ -18,8 +18,9 @@ Input checks (finite numbers, the quaternion rule, trajectory structure) turn de
 values (``codec.values``) into validated numbers or a ``MessageError`` that names the
 field, the value and the reason. Sample rules (the X-Y'-Z'' Euler singularity, the core's
 status flags, the yaw rule) give a ``Rejection`` or a ``Notice`` with the same texts for
-a three-topic sample and for a point of a desired_trajectory message. Float (one sample)
-and array (a chunk) versions of a rule sit side by side and share their constants.
+a three-topic sample and for a point of a desired_trajectory message. Each rule is
+written once, on arrays of N samples; one sample is N = 1. The field by field functions
+beside them (``normalized_quaternion``, ``point_error``) give the texts.
 """
 
 from __future__ import annotations
@@ -121,31 +122,14 @@ def _non_finite(values: Sequence[float], fields: Sequence[str]) -> None:
             raise MessageError(name, v, 'not a finite number')
 
 
-def normalized_quaternion(q: Sequence[float], field: str, tolerance: float) -> Quat:
-    """
-    Return the unit quaternion (x, y, z, w) of ``q`` (the quaternion rule).
-
-    A quaternion whose norm differs from 1 by at most ``tolerance`` is normalised; a
-    non-finite, zero or further unnormalised one raises ``MessageError``.
-    """
-    qx, qy, qz, qw = q
-    _non_finite(q, [f'{field}.{axis}' for axis in 'xyzw'])
-    norm = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
-    value = (qx, qy, qz, qw)
-    if norm < ZERO_QUATERNION_NORM:
-        raise MessageError(field, value, 'zero quaternion (no orientation)', 'zero_quaternion')
-    if abs(norm - 1.0) > tolerance:
-        raise MessageError(field, value, f'quaternion norm {norm:.9g} differs from 1 by more '
-                           f'than the tolerance {tolerance:g}', 'unnormalized_quaternion')
-    return qx / norm, qy / norm, qz / norm, qw / norm
-
-
 def quaternions_ok(quats: np.ndarray, tolerance: float) -> Tuple[np.ndarray, np.ndarray]:
     """
-    Return (ok, norm) of N quaternions (N, 4): the quaternion rule on arrays.
+    Return (ok, norm) of N quaternions (N, 4) x, y, z, w: the quaternion rule.
 
-    The norm is summed in the order of ``normalized_quaternion`` (x, y, z, w), so a
-    point of a chunk is normalised to the same bits as a one-point message.
+    The one definition of the rule: a quaternion is usable when its norm (summed in the
+    order x, y, z, w) is not below ``ZERO_QUATERNION_NORM`` and differs from 1 by at most
+    ``tolerance``; it is then divided by that norm. One sample is the case N = 1, so a
+    point of a chunk, a one-point message and a pose are normalised to the same bits.
     """
     q = quats
     with np.errstate(invalid='ignore', over='ignore'):
@@ -153,6 +137,27 @@ def quaternions_ok(quats: np.ndarray, tolerance: float) -> Tuple[np.ndarray, np.
                        + q[:, 3] * q[:, 3])
         ok = (norm >= ZERO_QUATERNION_NORM) & (np.abs(norm - 1.0) <= tolerance)
     return ok, norm
+
+
+def normalized_quaternion(q: Sequence[float], field: str, tolerance: float) -> Quat:
+    """
+    Return the unit quaternion (x, y, z, w) of one quaternion, or raise ``MessageError``.
+
+    ``quaternions_ok`` for N = 1, with the text: a non-finite, zero or further
+    unnormalised quaternion raises, naming ``field``.
+    """
+    _non_finite(q, [f'{field}.{axis}' for axis in 'xyzw'])
+    ok, norms = quaternions_ok(np.array([q], dtype=np.float64), tolerance)
+    norm = float(norms[0])
+    qx, qy, qz, qw = (float(v) for v in q)
+    if not ok[0]:
+        value = (qx, qy, qz, qw)
+        if norm < ZERO_QUATERNION_NORM:
+            raise MessageError(field, value, 'zero quaternion (no orientation)',
+                               'zero_quaternion')
+        raise MessageError(field, value, f'quaternion norm {norm:.9g} differs from 1 by more '
+                           f'than the tolerance {tolerance:g}', 'unnormalized_quaternion')
+    return qx / norm, qy / norm, qz / norm, qw / norm
 
 
 @functools.lru_cache(maxsize=64)
@@ -164,12 +169,8 @@ def checked_pose(values: Sequence[float], tolerance: float,
                  topic: str = DESIRED_POSE) -> Tuple[float, ...]:
     """Return a PoseStamped's position and unit quaternion, or raise ``MessageError``."""
     v = tuple(values)
-    if math.isfinite(sum(v)):  # the cheap test: a finite sum proves every value finite
-        qx, qy, qz, qw = v[3:7]
-        norm = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
-        if norm >= ZERO_QUATERNION_NORM and abs(norm - 1.0) <= tolerance:
-            return v[0:3] + (qx / norm, qy / norm, qz / norm, qw / norm)
-    _non_finite(v[0:3], _vector_fields(f'{topic}.pose', ('position',)))
+    if not math.isfinite(v[0] + v[1] + v[2]):
+        _non_finite(v[0:3], _vector_fields(f'{topic}.pose', ('position',)))
     return v[0:3] + normalized_quaternion(v[3:7], f'{topic}.pose.orientation', tolerance)
 
 
@@ -200,7 +201,7 @@ def point_error(rows: TrajectoryRows, index: int, tolerance: float,
     """
     Return why point ``index`` of a trajectory cannot be used (None if it can).
 
-    The field-by-field form of ``checked_trajectory``'s array test, which gives the text.
+    The field by field explanation of ``checked_trajectory``'s array test: the text.
     """
     joint = rows.joint_index
     field = f'{topic}.points[{index}]'
@@ -218,27 +219,6 @@ def point_error(rows: TrajectoryRows, index: int, tolerance: float,
     except MessageError as exc:
         return exc
     return None
-
-
-def checked_point(rows: TrajectoryRows, index: int, tolerance: float,
-                  topic: str = DESIRED_TRAJECTORY) -> Tuple[float, ...]:
-    """
-    Return point ``index``'s 19 validated numbers (unit quaternion), or raise.
-
-    The float form of ``checked_trajectory`` for one point (a one-point message).
-    """
-    if (rows.entries[index] > rows.joint_index).all():
-        v = tuple(rows.rows[index].tolist())
-        if math.isfinite(sum(v)):  # a finite sum proves every value finite
-            qx, qy, qz, qw = v[3:7]
-            norm = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
-            if norm >= ZERO_QUATERNION_NORM and abs(norm - 1.0) <= tolerance:
-                return v[0:3] + (qx / norm, qy / norm, qz / norm, qw / norm) + v[7:19]
-    error = point_error(rows, index, tolerance, topic)
-    if error is not None:
-        raise error
-    v = tuple(rows.rows[index].tolist())  # finite numbers whose sum overflows
-    return v[0:3] + normalized_quaternion(v[3:7], '', tolerance) + v[7:19]
 
 
 def trajectory_error(rows: TrajectoryRows, base_frame: str,

@@ -16,10 +16,11 @@ The desired_trajectory input: one MultiDOFJointTrajectory message, one or many p
 
 Point k's time is header.stamp + time_from_start[k]; the external wrench is looked up at
 that time. Every point goes through the rules of a three-topic sample (``rules``,
-``compute``); a one-point message takes the float path (``compute_one``), more points one
-batch computation (``compute_batch``). A bad point is rejected with its reason and index,
-and then nothing is published unless ``trajectory_partial_output`` is set (the good
-points are published then), so a controller never gets a trajectory with holes by default.
+``compute``): the points of a message, one or many, are checked, computed and judged
+together (``checked_trajectory``, ``compute_batch``). A bad point is rejected with its
+reason and index, and then nothing is published unless ``trajectory_partial_output`` is
+set (the good points are published then), so a controller never gets a trajectory with
+holes by default.
 """
 
 from __future__ import annotations
@@ -31,12 +32,11 @@ from typing import Optional, Tuple
 import numpy as np
 from pm5dyn_ros.codec.values import TrajectoryRows
 from pm5dyn_ros.core import DynamicsResult, Model
-from pm5dyn_ros.pipeline.compute import compute_batch, compute_one, Computed
+from pm5dyn_ros.pipeline.compute import compute_batch, Computed
 from pm5dyn_ros.pipeline.config import PipelineConfig
 from pm5dyn_ros.pipeline.counters import Counters
 from pm5dyn_ros.pipeline.rules import (
-    checked_point, checked_trajectory, MessageError, Notice, point_fields, Rejection,
-    result_rows, trajectory_error,
+    checked_trajectory, Notice, point_fields, Rejection, result_rows, trajectory_error,
 )
 from pm5dyn_ros.pipeline.wrench import WrenchTracker
 
@@ -93,12 +93,10 @@ def process_trajectory(model: Model, config: PipelineConfig, counters: Counters,
     times = tfs + stamp
     n = len(rows)
     joint = rows.joint_index
-    if n == 1:
-        return _one_point(model, config, counters, wrenches, rows, tfs, int(times[0]))
     motions, errors = checked_trajectory(rows, config.quaternion_tolerance)
     refused = {i: Rejection(e.code, str(e), i) for i, e in errors}
     out = compute_batch(model, config, counters, motions, times,
-                        wrenches.lookup_times(times), refused, lambda i: point_fields(i, joint))
+                        wrenches.take_times(times), refused, lambda i: point_fields(i, joint))
     for rejection in out.rejections:
         counters.note_rejection(rejection.code, rejection.message)
     x = out.x.copy()
@@ -115,30 +113,3 @@ def process_trajectory(model: Model, config: PipelineConfig, counters: Counters,
         counters.trajectories_computed += 1
     return TrajectoryOutcome(stamp, tfs, out.computed, out.rejections, out.notices,
                              published, tuple(times.tolist()), x)
-
-
-def _one_point(model: Model, config: PipelineConfig, counters: Counters,
-               wrenches: WrenchTracker, rows: TrajectoryRows, tfs: np.ndarray,
-               time_ns: int) -> TrajectoryOutcome:
-    """One-point message: the float path shared with the three-topic samples."""
-    stamp = rows.stamp_ns
-    try:
-        motion = checked_point(rows, 0, config.quaternion_tolerance)
-    except MessageError as exc:
-        rejection = Rejection(exc.code, str(exc), 0)
-        counters.note_rejection(rejection.code, rejection.message)
-        counters.trajectories_rejected += 1
-        return TrajectoryOutcome(stamp, tfs, None, (rejection,), (), (), (time_ns,),
-                                 np.full((1, 5), math.nan))
-    out = compute_one(model, config, counters, time_ns, motion, wrenches.lookup(time_ns),
-                      point_fields(0, rows.joint_index))
-    x = np.full((1, 5), math.nan) if out.computed is None else out.computed.x.copy()
-    if out.rejection is not None:
-        rejection = Rejection(out.rejection.code, out.rejection.message, 0)
-        counters.note_rejection(rejection.code, rejection.message)
-        counters.trajectories_rejected += 1
-        return TrajectoryOutcome(stamp, tfs, out.computed, (rejection,), out.notices, (),
-                                 (time_ns,), x)
-    counters.computed += 1
-    counters.trajectories_computed += 1
-    return TrajectoryOutcome(stamp, tfs, out.computed, (), out.notices, (0,), (time_ns,), x)

@@ -159,7 +159,7 @@ class WireProcessor:
                 proc = self.processor
                 proc.counters.lane_decoded += 1
                 proc.observe_trajectory(first, second, last)
-                load = proc.wrenches.uniform(first, last)
+                load = proc.wrenches.take_uniform(first, last)
                 out = None if load is None else lane.points(*load)
                 if out is not None:
                     proc.accept_points(count, start, out[2])
@@ -187,7 +187,7 @@ class WireProcessor:
             proc = self.processor
             motion = proc.motion(sample)
             stamp = sample.stamp_ns
-            load = None if motion is None else proc.wrenches.uniform(stamp, stamp)
+            load = None if motion is None else proc.wrenches.take_uniform(stamp, stamp)
             out = None if load is None else lane.sample(stamp, self._sample_tfs_ns, motion,
                                                         load)
             if out is not None:

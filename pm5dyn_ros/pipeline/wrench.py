@@ -62,11 +62,11 @@ class WrenchLookup(NamedTuple):
     age_ns: int = 0
 
 
-_ZERO = (0.0, 0.0, 0.0)
 _new = tuple.__new__  # a NamedTuple of a tuple, without its __new__'s argument parsing
 Load = Tuple[float, float, float, float, float, float, float]
 #: The load of a sample to which no wrench applies: zero, in the platform frame.
 NO_LOAD: Load = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
+_NONE_APPLIES = WrenchLookup(WrenchState.NONE)
 
 
 def load_of(wrench: AppliedWrench) -> Load:
@@ -82,7 +82,8 @@ class WrenchBatch:
 
     ``force``, ``moment`` (N, 3), zero where none applies; ``in_platform`` (N,) True where
     the wrench is in the platform frame; ``expired`` (N,) True where the latest wrench was
-    too old (zero applied), with its ``wrench_stamp_ns`` and ``age_ns`` for the warning.
+    too old (zero applied), with its ``wrench_stamp_ns`` for the warning; ``age_ns`` the
+    age of the latest wrench (0 where there is none).
     """
 
     force: np.ndarray
@@ -101,9 +102,10 @@ class WrenchBatch:
                           else NO_LOAD for look in lookups], dtype=np.float64).reshape(n, 7)
         in_platform = loads[:, 6] != 0.0  # a zero wrench: in the platform frame, as NO_LOAD
         expired = np.zeros(n, dtype=bool)
-        stamps, ages = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
+        stamps = np.zeros(n, dtype=np.int64)
+        ages = np.fromiter((look.age_ns for look in lookups), dtype=np.int64, count=n)
         for i in [i for i, look in enumerate(lookups) if look.state is WrenchState.EXPIRED]:
-            expired[i], stamps[i], ages[i] = True, lookups[i].stamp_ns, lookups[i].age_ns
+            expired[i], stamps[i] = True, lookups[i].stamp_ns
         force, moment = loads[:, 0:3], loads[:, 3:6]
         return cls(force, moment, in_platform, expired, stamps, ages)
 
@@ -144,83 +146,69 @@ class WrenchTracker:
         if len(self._stamps) > self.history:
             del self._stamps[0], self._wrenches[0]
 
-    def lookup(self, stamp_ns: int) -> WrenchLookup:
+    def _applies(self, stamp_ns: int, index: int) -> WrenchLookup:
         """
-        Return the wrench that applies at ``stamp_ns``.
+        Return the wrench that applies at ``stamp_ns``: the rule, written once.
 
-        Wrenches older than the applicable one are forgotten, since samples come in
-        increasing stamp order.
+        The latest wrench stamped at or before ``stamp_ns`` applies (``index`` is
+        ``bisect_right`` of ``stamp_ns`` in the stamps); zero applies when it is older than
+        the timeout (EXPIRED) or when there is none (NONE). Forgets nothing.
         """
-        self.forget_before(stamp_ns)
-        if not self._stamps or self._stamps[0] > stamp_ns:
-            return WrenchLookup(WrenchState.NONE)
-        wrench_stamp = self._stamps[0]
+        if index == 0:
+            return _NONE_APPLIES
+        wrench_stamp = self._stamps[index - 1]
         age = stamp_ns - wrench_stamp
         if age > self.timeout_ns:
             return WrenchLookup(WrenchState.EXPIRED, None, wrench_stamp, age)
-        return _new(WrenchLookup, (WrenchState.FRESH, self._wrenches[0], wrench_stamp, age))
+        return _new(WrenchLookup, (WrenchState.FRESH, self._wrenches[index - 1],
+                                   wrench_stamp, age))
 
-    def lookup_times(self, times_ns: np.ndarray) -> WrenchBatch:
+    def take(self, stamp_ns: int) -> WrenchLookup:
+        """
+        Return the wrench that applies at ``stamp_ns`` and forget the older ones.
+
+        Samples come in increasing stamp order, so the wrenches older than the one that
+        applies are of no further use.
+        """
+        index = bisect.bisect_right(self._stamps, stamp_ns)
+        look = self._applies(stamp_ns, index)
+        self._forget(index)
+        return look
+
+    def take_times(self, times_ns: np.ndarray) -> WrenchBatch:
         """
         Return the wrenches that apply at N stamps (the points of one trajectory message).
 
-        The same rule as ``lookup``, vectorised; afterwards the wrenches older than the one
-        that applies at the earliest stamp are forgotten.
+        ``take``'s rule at each stamp; afterwards the wrenches older than the one that
+        applies at the earliest stamp are forgotten.
         """
-        times = np.asarray(times_ns, dtype=np.int64)
-        n = times.shape[0]
-        force, moment = np.zeros((n, 3)), np.zeros((n, 3))
-        in_platform = np.ones(n, dtype=bool)
-        expired = np.zeros(n, dtype=bool)
-        wrench_stamps, ages = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
-        if self._stamps and n:
-            stamps = np.array(self._stamps, dtype=np.int64)
-            index = np.searchsorted(stamps, times, side='right') - 1
-            known = index >= 0
-            ages[known] = times[known] - stamps[index[known]]
-            expired = known & (ages > self.timeout_ns)
-            fresh = known & ~expired
-            wrench_stamps[expired] = stamps[index[expired]]
-            if fresh.any():
-                used = index[fresh]
-                if used.min() == used.max():  # one wrench for every point: no table
-                    w = self._wrenches[int(used[0])]
-                    force[fresh], moment[fresh] = w.force, w.moment
-                    in_platform[fresh] = w.frame is WrenchFrame.PLATFORM
-                else:
-                    table = self._wrenches
-                    force[fresh] = np.array([table[i].force for i in used.tolist()])
-                    moment[fresh] = np.array([table[i].moment for i in used.tolist()])
-                    in_platform[fresh] = [table[i].frame is WrenchFrame.PLATFORM
-                                          for i in used.tolist()]
-            self.forget_before(int(times.min()))
-        return WrenchBatch(force, moment, in_platform, expired, wrench_stamps, ages)
+        times = np.asarray(times_ns, dtype=np.int64).tolist()
+        stamps, applies = self._stamps, self._applies
+        batch = WrenchBatch.of([applies(t, bisect.bisect_right(stamps, t)) for t in times])
+        if times:
+            self._forget(bisect.bisect_right(stamps, min(times)))
+        return batch
 
-    def uniform(self, first_ns: int, last_ns: int) -> Optional[Load]:
+    def take_uniform(self, first_ns: int, last_ns: int) -> Optional[Load]:
         """
         Return the load that applies at every stamp in [first_ns, last_ns], if one does.
 
-        The rule of ``lookup`` for the stamps of one message when one wrench (or none)
-        applies to all of them and none has expired: its load (``NO_LOAD`` for none).
-        None when different wrenches apply or the latest is too old at ``last_ns`` (the
-        caller then looks each stamp up, and warns). Forgets as ``lookup_times`` does.
+        ``take``'s rule for the stamps of one message when one wrench (or none) applies
+        to all of them and none has expired: its load (``NO_LOAD`` for none). None when
+        another wrench is stamped within the interval or the one that applies is too old
+        at ``last_ns``; then nothing is forgotten (the caller takes each stamp, and warns).
         """
         stamps = self._stamps
         index = bisect.bisect_right(stamps, first_ns)
         if index < len(stamps) and stamps[index] <= last_ns:
-            return None  # another wrench is stamped within the interval
-        if index == 0:
-            return NO_LOAD
-        if last_ns - stamps[index - 1] > self.timeout_ns:
             return None
-        self.forget_before(first_ns)
-        return load_of(self._wrenches[0])
+        look = self._applies(last_ns, index)  # no other wrench: the same one applies
+        if look.state is WrenchState.EXPIRED:
+            return None
+        self._forget(index)
+        return NO_LOAD if look.wrench is None else load_of(look.wrench)
 
-    def forget_before(self, stamp_ns: int) -> None:
-        """Forget the wrenches older than the one that applies at ``stamp_ns``."""
-        index = bisect.bisect_right(self._stamps, stamp_ns)
+    def _forget(self, index: int) -> None:
+        """Forget the wrenches before the one at ``index - 1`` (``bisect_right`` of a stamp)."""
         if index > 1:
             del self._stamps[:index - 1], self._wrenches[:index - 1]
-
-
-ZERO_WRENCH = AppliedWrench(WrenchFrame.PLATFORM, _ZERO, _ZERO)
