@@ -38,13 +38,13 @@ CHILD = r"""
 import sys
 import numpy as np
 from pm5dyn_ros import paper
-from pm5dyn_ros.codec import topics
+from pm5dyn_ros.pipeline import topics
 from pm5dyn_ros.codec.builders import task_messages, task_trajectory_message, wrench_message
 from pm5dyn_ros.codec.message_classes import MessageTypes
 from pm5dyn_ros.core import default_model, inverse_dynamics, inverse_dynamics_batch
 from pm5dyn_ros.offline.bagio import jazzy_typestore
 from pm5dyn_ros.pipeline import PipelineConfig
-from pm5dyn_ros.pipeline.wire import WireProcessor
+from pm5dyn_ros.pipeline.bytes_processor import BytesProcessor
 path, n = sys.argv[1], int(sys.argv[2])
 model = default_model()
 x, xd, xdd = paper.circle_trajectory(np.arange(405) / 1000.0)
@@ -68,7 +68,7 @@ elif path in ('point', 'chunk'):
     msgs = [raw(task_trajectory_message(types, model, i * 10**8, 'base', 'platform', tfs,
                                         x[i:i + size], xd[i:i + size], xdd[i:i + size]))
             for i in range(int(sys.argv[3]) + 1)]  # the same setup for every n
-    wire = WireProcessor(model, PipelineConfig(wrench_timeout=1e6))
+    wire = BytesProcessor(model, PipelineConfig(wrench_timeout=1e6))
     wire.handle(topics.EXTERNAL_WRENCH, wrench)
     for msg in msgs[:n + 1]:  # the first one warms up (lazy imports, caches) in both runs
         wire.handle(topics.DESIRED_TRAJECTORY, msg)
@@ -78,7 +78,7 @@ else:
             + tuple(map(raw, task_messages(types, model, i * 10**6, 'base', x[i], xd[i],
                                            xdd[i])))
             for i in range(305)]
-    wire = WireProcessor(model, PipelineConfig())
+    wire = BytesProcessor(model, PipelineConfig())
     for sample in msgs[:n]:
         for name, data in zip(names, sample):
             wire.handle(name, data)

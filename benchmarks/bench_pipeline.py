@@ -17,9 +17,9 @@ Cost of the node's message path without rclpy: the objects path and the bytes pa
 The paper's circle (load case b, the wrench on its own topic) goes through the node's
 rules twice, timed per input in one run:
 
-* the objects path: rosbags Jazzy message objects into ``MessageProcessor``, output
+* the objects path: rosbags Jazzy message objects into ``MessageAdapter``, output
   message objects out (what the node cost when rclpy handed it objects);
-* the bytes path: serialized CDR bytes into ``WireProcessor.handle``, serialized output
+* the bytes path: serialized CDR bytes into ``BytesProcessor.handle``, serialized output
   bytes out: exactly what the rclpy node runs per callback (decode, rules, kernel,
   encode), so the figure is the node's own cost above rclpy's raw transport.
 
@@ -35,13 +35,12 @@ from typing import Callable, List, Sequence
 
 import numpy as np
 from pm5dyn_ros import paper
-from pm5dyn_ros.codec import topics
 from pm5dyn_ros.codec.builders import task_messages, task_trajectory_message, wrench_message
 from pm5dyn_ros.codec.message_classes import MessageTypes
 from pm5dyn_ros.core import default_model, kernel
 from pm5dyn_ros.offline.bagio import jazzy_typestore
-from pm5dyn_ros.pipeline import MessageProcessor, PipelineConfig
-from pm5dyn_ros.pipeline.wire import WireProcessor
+from pm5dyn_ros.pipeline import MessageAdapter, PipelineConfig, topics
+from pm5dyn_ros.pipeline.bytes_processor import BytesProcessor
 
 GOALS_US = {'three-topic sample': 15.0, 'one-point trajectory': 12.0, '100-point chunk': 1.5}
 CHUNK = 100
@@ -87,7 +86,7 @@ def main(n: int = 3000) -> None:
     raw = [tuple(_bytes(m) for m in s) for s in samples]
     names = (topics.EXTERNAL_WRENCH,) + topics.MOTION_INPUTS
 
-    proc = MessageProcessor(model, PipelineConfig(), types)
+    proc = MessageAdapter(model, PipelineConfig(), types)
 
     def objects_sample(s: tuple) -> None:
         proc.add_wrench(s[0])
@@ -95,7 +94,7 @@ def main(n: int = 3000) -> None:
         proc.add_twist(s[2])
         assert proc.add_accel(s[3]).outputs is not None
 
-    wire = WireProcessor(model, PipelineConfig())
+    wire = BytesProcessor(model, PipelineConfig())
 
     def wire_sample(r: tuple) -> None:
         for name, data in zip(names, r):
@@ -112,9 +111,9 @@ def main(n: int = 3000) -> None:
                                           [0], x[i:i + 1], xd[i:i + 1], xdd[i:i + 1])
                   for i in range(n + 50)]
     config = PipelineConfig(wrench_timeout=1e6)
-    proc = MessageProcessor(model, config, types)
+    proc = MessageAdapter(model, config, types)
     proc.add_wrench(samples[0][0])
-    wire = WireProcessor(model, config)
+    wire = BytesProcessor(model, config)
     wire.handle(topics.EXTERNAL_WRENCH, raw[0][0])
     point_raw = [_bytes(m) for m in point_msgs]
     _row('one-point trajectory',

@@ -32,7 +32,7 @@ from pm5dyn_ros import paper
 from pm5dyn_ros.codec.values import StampedValues
 from pm5dyn_ros.core import default_model
 from pm5dyn_ros.core.kinematics import platform_rows_from_task
-from pm5dyn_ros.pipeline import DynamicsProcessor, PipelineConfig
+from pm5dyn_ros.pipeline import DynamicsEngine, PipelineConfig
 from pm5dyn_ros.pipeline.pairing import ACCEL, POSE, TWIST
 
 MODEL = default_model()
@@ -86,7 +86,7 @@ def streams(draw: Any) -> List[Event]:
     return events
 
 
-def counters(proc: DynamicsProcessor) -> Dict[str, Any]:
+def counters(proc: DynamicsEngine) -> Dict[str, Any]:
     """
     Every counter but the compute times (the batch path does not time samples).
 
@@ -100,9 +100,9 @@ def counters(proc: DynamicsProcessor) -> Dict[str, Any]:
     return {k: (repr(v) if isinstance(v, float) else v) for k, v in snap.items()}
 
 
-def live(config: PipelineConfig, events: List[Event]) -> Tuple[DynamicsProcessor, List[Any]]:
+def live(config: PipelineConfig, events: List[Event]) -> Tuple[DynamicsEngine, List[Any]]:
     """Compute each sample when it completes: (stamp, result row or rejection)."""
-    proc = DynamicsProcessor(MODEL, config)
+    proc = DynamicsEngine(MODEL, config)
     out: List[Any] = []
     for kind, part in events:
         if kind == 'wrench':
@@ -121,9 +121,9 @@ def live(config: PipelineConfig, events: List[Event]) -> Tuple[DynamicsProcessor
 
 
 def batch(config: PipelineConfig, events: List[Event], chunk: int
-          ) -> Tuple[DynamicsProcessor, List[Any]]:
+          ) -> Tuple[DynamicsEngine, List[Any]]:
     """Pair as the replay does, computing ``chunk`` samples per batch call."""
-    proc = DynamicsProcessor(MODEL, config)
+    proc = DynamicsEngine(MODEL, config)
     out: List[Any] = []
     samples: List[Any] = []
     wrenches: List[Any] = []
@@ -148,7 +148,7 @@ def batch(config: PipelineConfig, events: List[Event], chunk: int
         sample = proc.pair(kind, part)
         if sample is not None:
             samples.append(sample)
-            wrenches.append(proc.wrench_at(sample.stamp_ns))
+            wrenches.append(proc.take_wrench(sample.stamp_ns))
             if len(samples) >= chunk:
                 compute()
     proc.flush()

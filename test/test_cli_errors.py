@@ -176,6 +176,6 @@ def test_missing_rosbags_is_one_line_with_the_fix(tmp_path: Path) -> None:
         assert r.returncode == ExitCode.DEPENDENCY, r.stderr
         assert len(lines) == 1 and 'pip install rosbags' in lines[0], lines
         assert 'Traceback' not in r.stderr
-    node = subprocess.run([sys.executable, '-c', 'import pm5dyn_ros.pipeline.wire'],
+    node = subprocess.run([sys.executable, '-c', 'import pm5dyn_ros.pipeline.bytes_processor'],
                           capture_output=True, text=True, timeout=60, env=env)
     assert node.returncode == 0, node.stderr  # the node's path needs no rosbags

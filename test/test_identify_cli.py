@@ -30,7 +30,6 @@ import numpy as np
 from offline_helpers import check, run_module
 from pm5dyn_ros.codec import builders
 from pm5dyn_ros.codec.message_classes import MessageTypes
-from pm5dyn_ros.codec.topics import MEASURED_JOINT_STATE, MOTION_INPUTS
 from pm5dyn_ros.core import (
     inverse_dynamics_batch, Model, model_from_parameters, model_from_yaml, model_parameters,
 )
@@ -41,6 +40,7 @@ from pm5dyn_ros.offline.cli.common import ExitCode
 from pm5dyn_ros.offline.input_bag import MeasuredForces, TrajectoryOptions
 from pm5dyn_ros.offline.input_bag import write_trajectory_bag
 from pm5dyn_ros.paper import circle_trajectory, sample_times
+from pm5dyn_ros.pipeline.topics import MEASURED_JOINT_STATE, MOTION_INPUTS
 from pm5dyn_ros.sim import SimulatedMachine
 from pm5dyn_ros.sim.closedloop import simulate_run
 from pm5dyn_ros.sim.control import default_gains, JointPDController, plan

@@ -14,7 +14,7 @@
 """
 The fast lane changes nothing: the same bytes, logs and counters as the Python path.
 
-Two ``WireProcessor``s, one with the lane and one without (``fast=False``), take the same
+Two ``BytesProcessor``s, one with the lane and one without (``fast=False``), take the same
 stream of input bytes, and every output message, log line and counter must be equal,
 message for message. The streams are the paper's circle (where the lane answers, which
 is checked too) and random mutations of it (hypothesis): other frames, joint lists with
@@ -32,12 +32,12 @@ from typing import Any, Dict, List, Sequence, Tuple
 from hypothesis import given, HealthCheck, settings, strategies as st
 import numpy as np
 from pm5dyn_ros import paper
-from pm5dyn_ros.codec import cdr, topics
+from pm5dyn_ros.codec import cdr
 from pm5dyn_ros.core import default_model
 from pm5dyn_ros.core.build import model_from_parameters
 from pm5dyn_ros.core.kinematics import platform_rows_from_task
-from pm5dyn_ros.pipeline import lane, PipelineConfig
-from pm5dyn_ros.pipeline.wire import WireProcessor
+from pm5dyn_ros.pipeline import lane, PipelineConfig, topics
+from pm5dyn_ros.pipeline.bytes_processor import BytesProcessor
 import pytest
 from rosbags_messages import MULTIDOF, multidof_message, serialize
 
@@ -59,7 +59,7 @@ class Pair:
 
     def __init__(self, config: PipelineConfig = PipelineConfig()) -> None:
         self.logs: Dict[bool, List[Tuple[int, str]]] = {True: [], False: []}
-        self.wires = {fast: WireProcessor(MODEL, config, self._logger(fast), fast=fast)
+        self.wires = {fast: BytesProcessor(MODEL, config, self._logger(fast), fast=fast)
                       for fast in (True, False)}
         assert self.wires[True].fast and not self.wires[False].fast
 
@@ -83,9 +83,9 @@ class Pair:
         return outputs
 
 
-def counters(wire: WireProcessor) -> Dict[str, Any]:
+def counters(wire: BytesProcessor) -> Dict[str, Any]:
     """Return every counter but the compute times and the lane's own (differ by nature)."""
-    snap = dataclasses.asdict(wire.processor.stats())
+    snap = dataclasses.asdict(wire.stats())
     for name in ('compute_time_us', 'trajectory_time_us', 'lane_decoded', 'lane_computed'):
         del snap[name]
     return {k: (repr(v) if isinstance(v, float) else v) for k, v in snap.items()}
@@ -143,12 +143,12 @@ def test_lane_answers_the_circle_with_the_python_bytes() -> None:
         PipelineConfig().joint_names, 'base'))
     assert pieces.decode(events[1][1]) is not None
     assert pieces.points(*((0.0,) * 6 + (1.0,))) is not None
-    assert fast.processor.counters.computed == 100 + 3 * 108 + 100
+    assert fast.stats().computed == 100 + 3 * 108 + 100
     # ... and says so in its counters: every message decoded by it, every output from it
-    stats = fast.processor.stats()
+    stats = fast.stats()
     assert stats.lane_decoded == len(events)
     assert stats.lane_computed == 100 + 9 + 100
-    slow = pair.wires[False].processor.stats()
+    slow = pair.wires[False].stats()
     assert (slow.lane_decoded, slow.lane_computed) == (0, 0)
 
 

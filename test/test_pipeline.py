@@ -33,7 +33,7 @@ from pm5dyn_ros.core import (
 from pm5dyn_ros.core import kernel, WrenchFrame
 from pm5dyn_ros.core.kinematics import platform_motion, quaternion_from_matrix
 from pm5dyn_ros.pipeline import (
-    apply_parameter_changes, ConfigError, lane, MessageProcessor, NODE_PARAMETERS,
+    apply_parameter_changes, ConfigError, lane, MessageAdapter, NODE_PARAMETERS,
     PipelineConfig,
 )
 from pm5dyn_ros.pipeline.diagnostics import DiagnosticsReporter, ERROR, OK, WARN
@@ -71,7 +71,7 @@ def test_paper_trajectory_outputs_equal_core(case):
     n = len(times)
     ref = inverse_dynamics_batch(MODEL, x, xd, xdd, np.tile(load.force, (n, 1)),
                                  np.tile(load.moment, (n, 1)), WrenchFrame.PLATFORM)
-    proc = MessageProcessor(MODEL, PipelineConfig(publish_joint_trajectory=True), TYPES)
+    proc = MessageAdapter(MODEL, PipelineConfig(publish_joint_trajectory=True), TYPES)
     for i, t in enumerate(times):
         stamp = int(round(t * NS))
         assert proc.add_wrench(wrench_message(TYPES, stamp, 'platform', load.force,
@@ -95,7 +95,7 @@ def test_paper_trajectory_outputs_equal_core(case):
 
 def test_worked_example_pi_over_4_case_b():
     """Spec section 7 (case b, t = pi/4), through messages end to end."""
-    proc = MessageProcessor(MODEL, types=TYPES)
+    proc = MessageAdapter(MODEL, types=TYPES)
     load = paper.LOAD_CASES['b']
     stamp = int(round(math.pi / 4 * NS))
     proc.add_wrench(wrench_message(TYPES, stamp, 'platform', load.force, load.moment))
@@ -117,14 +117,14 @@ def test_base_frame_wrench_equals_platform_frame_wrench():
     stamp = stamp_to_ns(msgs[0].header.stamp)
     results = []
     for frame, force, moment in (('platform', load.force, load.moment), ('base', f_a, m_a)):
-        proc = MessageProcessor(MODEL, types=TYPES)
+        proc = MessageAdapter(MODEL, types=TYPES)
         proc.add_wrench(wrench_message(TYPES, stamp, frame, tuple(force), tuple(moment)))
         results.append(_feed(proc, msgs).outputs.forces.data)
     np.testing.assert_allclose(results[0], results[1], rtol=1e-9, atol=1e-7)
 
 
 def test_mixed_stamps_are_not_computed_and_incomplete_counted():
-    proc = MessageProcessor(MODEL, types=TYPES)
+    proc = MessageAdapter(MODEL, types=TYPES)
     a, b = _paper_msgs(0.1), _paper_msgs(0.2)
     assert proc.add_pose(a[0]) is None
     assert proc.add_twist(b[1]) is None
@@ -164,7 +164,7 @@ def test_non_finite_rejected_naming_field(topic, path, bad):
     for name in path[:-1]:
         obj = getattr(obj, name)
     setattr(obj, path[-1], bad)
-    _reject(MessageProcessor(MODEL, types=TYPES), msgs, 'invalid_input',
+    _reject(MessageAdapter(MODEL, types=TYPES), msgs, 'invalid_input',
             f'{topic}.{".".join(path)}', repr(bad))
 
 
@@ -172,20 +172,20 @@ def test_zero_quaternion_rejected():
     pose, twist, accel = _paper_msgs(0.3)
     q = pose.pose.orientation
     q.x = q.y = q.z = q.w = 0.0
-    _reject(MessageProcessor(MODEL, types=TYPES), (pose, twist, accel), 'zero_quaternion',
+    _reject(MessageAdapter(MODEL, types=TYPES), (pose, twist, accel), 'zero_quaternion',
             'desired_pose.pose.orientation')
 
 
 def test_unnormalized_quaternion_normalized_within_tolerance_else_rejected():
     msgs = _paper_msgs(0.3)
-    ref = _feed(MessageProcessor(MODEL, types=TYPES), msgs).outputs.forces.data
+    ref = _feed(MessageAdapter(MODEL, types=TYPES), msgs).outputs.forces.data
     msgs[0].pose.orientation.w = 1.0005
-    out = _feed(MessageProcessor(MODEL, types=TYPES), msgs)
+    out = _feed(MessageAdapter(MODEL, types=TYPES), msgs)
     np.testing.assert_allclose(out.outputs.forces.data, ref, rtol=1e-12)
     msgs[0].pose.orientation.w = 1.01
-    _reject(MessageProcessor(MODEL, types=TYPES), msgs, 'unnormalized_quaternion',
+    _reject(MessageAdapter(MODEL, types=TYPES), msgs, 'unnormalized_quaternion',
             'desired_pose.pose.orientation', '1.01')
-    proc = MessageProcessor(MODEL, PipelineConfig(quaternion_tolerance=0.02), TYPES)
+    proc = MessageAdapter(MODEL, PipelineConfig(quaternion_tolerance=0.02), TYPES)
     assert _feed(proc, msgs).outputs is not None
 
 
@@ -197,12 +197,12 @@ def test_unknown_frame_id_rejected(index, topic):
     stamp = stamp_to_ns(msgs[0].header.stamp)
     odd = task_messages(TYPES, MODEL, stamp, 'world', x, xd, xdd)
     msgs = tuple(odd[i] if i == index else msgs[i] for i in range(3))
-    _reject(MessageProcessor(MODEL, types=TYPES), msgs, 'unknown_frame_id',
+    _reject(MessageAdapter(MODEL, types=TYPES), msgs, 'unknown_frame_id',
             f'{topic}.header.frame_id', "'world'")
 
 
 def test_stroke_limit_rejected_naming_leg():
-    out = _reject(MessageProcessor(MODEL, types=TYPES), _state_msgs((0.0, 0.0, 1.4, 0, 0)),
+    out = _reject(MessageAdapter(MODEL, types=TYPES), _state_msgs((0.0, 0.0, 1.4, 0, 0)),
                   'stroke_limit', 'desired_pose x = (0, 0, 1.4, 0, 0)', 'leg 2')
     assert out.result is not None and not out.result.valid
 
@@ -210,9 +210,9 @@ def test_stroke_limit_rejected_naming_leg():
 def test_near_singular_rejected_with_condition_number():
     model = model_from_parameters({'model.geometry.max_condition_number': 33.0})
     msgs = _state_msgs((0.3, 0.0, 0.98, 0.0, 0.0), model=model)
-    _reject(MessageProcessor(model, types=TYPES), msgs, 'singular', 'condition number',
+    _reject(MessageAdapter(model, types=TYPES), msgs, 'singular', 'condition number',
             '> 33')
-    stats = MessageProcessor(model, types=TYPES).stats()
+    stats = MessageAdapter(model, types=TYPES).stats()
     assert math.isnan(stats.last_condition_number)
 
 
@@ -222,18 +222,18 @@ def test_constraint_unsolvable_rejected():
     # UPU leg along its base outer axis u1: the base U joint is at gimbal lock.
     msgs = motion_messages(TYPES, NS, 'base', (1.5, 0.0, 1e-9), (0.0, 0.0, 0.0, 1.0),
                            (0.0,) * 3, (0.0,) * 3, (0.0,) * 3, (0.0,) * 3)
-    _reject(MessageProcessor(model, types=TYPES), msgs, 'constraint_unsolvable', 'UPU')
+    _reject(MessageAdapter(model, types=TYPES), msgs, 'constraint_unsolvable', 'UPU')
 
 
 def test_euler_singularity_rejected():
     s = math.sqrt(0.5)
     msgs = motion_messages(TYPES, NS, 'base', (0.0, 0.0, 0.98), (0.0, s, 0.0, s),
                            (0.0,) * 3, (0.0,) * 3, (0.0,) * 3, (0.0,) * 3)
-    _reject(MessageProcessor(MODEL, types=TYPES), msgs, 'euler_singularity', '90 deg')
+    _reject(MessageAdapter(MODEL, types=TYPES), msgs, 'euler_singularity', '90 deg')
 
 
 def test_rejection_does_not_block_next_sample():
-    proc = MessageProcessor(MODEL, types=TYPES)
+    proc = MessageAdapter(MODEL, types=TYPES)
     _reject(proc, _state_msgs((0.0, 0.0, 1.4, 0, 0), stamp=NS), 'stroke_limit')
     assert _feed(proc, _paper_msgs(2.0)).outputs is not None
     assert proc.stats().computed == 1
@@ -255,14 +255,14 @@ def _yawed_msgs(d_gamma=0.0, d_rate=0.0):
 
 
 def test_yaw_within_tolerance_silent():
-    out = _feed(MessageProcessor(MODEL, types=TYPES), _yawed_msgs(5e-4, 5e-4))
+    out = _feed(MessageAdapter(MODEL, types=TYPES), _yawed_msgs(5e-4, 5e-4))
     assert out.outputs is not None and out.notices == ()
 
 
 @pytest.mark.parametrize('d_gamma,d_rate', [(0.05, 0.0), (0.0, 0.05)])
 def test_yaw_disagreement_warns_and_uses_constraint(d_gamma, d_rate):
-    ref = _feed(MessageProcessor(MODEL, types=TYPES), _yawed_msgs()).outputs.forces.data
-    proc = MessageProcessor(MODEL, types=TYPES)
+    ref = _feed(MessageAdapter(MODEL, types=TYPES), _yawed_msgs()).outputs.forces.data
+    proc = MessageAdapter(MODEL, types=TYPES)
     out = _feed(proc, _yawed_msgs(d_gamma, d_rate))
     assert out.rejection is None and [w.code for w in out.notices] == ['yaw_disagreement']
     assert 'UPU constraint' in out.notices[0].message
@@ -273,7 +273,7 @@ def test_yaw_disagreement_warns_and_uses_constraint(d_gamma, d_rate):
 
 
 def test_yaw_disagreement_rejected_when_strict():
-    proc = MessageProcessor(MODEL, PipelineConfig(strict_yaw=True), TYPES)
+    proc = MessageAdapter(MODEL, PipelineConfig(strict_yaw=True), TYPES)
     _reject(proc, _yawed_msgs(0.05), 'yaw_disagreement', 'desired_pose.pose.orientation yaw',
             'strict_yaw')
 
@@ -282,7 +282,7 @@ def test_yaw_disagreement_rejected_when_strict():
 
 def test_wrench_applies_until_timeout_then_zero_with_warning():
     load = paper.LOAD_CASES['b']
-    proc = MessageProcessor(MODEL, PipelineConfig(wrench_timeout=0.1), TYPES)
+    proc = MessageAdapter(MODEL, PipelineConfig(wrench_timeout=0.1), TYPES)
     proc.add_wrench(wrench_message(TYPES, 0, 'platform', load.force, load.moment))
     t_fresh, t_stale = 0.1, 0.25
     fresh = _feed(proc, _paper_msgs(t_fresh))
@@ -300,7 +300,7 @@ def test_wrench_applies_until_timeout_then_zero_with_warning():
 
 def test_wrench_stamped_after_sample_not_applied():
     load = paper.LOAD_CASES['c']
-    proc = MessageProcessor(MODEL, types=TYPES)
+    proc = MessageAdapter(MODEL, types=TYPES)
     proc.add_wrench(wrench_message(TYPES, int(0.5 * NS), 'platform', load.force,
                                    load.moment))
     out = _feed(proc, _paper_msgs(0.4))
@@ -311,7 +311,7 @@ def test_wrench_stamped_after_sample_not_applied():
 
 
 def test_bad_wrench_rejected_and_not_applied():
-    proc = MessageProcessor(MODEL, types=TYPES)
+    proc = MessageAdapter(MODEL, types=TYPES)
     rej = proc.add_wrench(wrench_message(TYPES, 0, 'tool', (1.0, 0.0, 0.0), (0.0,) * 3))
     assert rej.code == 'unknown_frame_id' and "'tool'" in rej.message
     msg = wrench_message(TYPES, 0, 'platform', (math.nan, 0.0, 0.0), (0.0,) * 3)
@@ -331,9 +331,9 @@ def test_parameter_change_revalidates_model():
     model, cfg = apply_parameter_changes(MODEL, config, {'model.platform.mass': 120.0})
     assert model.platform.mass == 120.0 and cfg is config
     assert model.ups_piston.mass == MODEL.ups_piston.mass
-    proc = MessageProcessor(MODEL, types=TYPES)
+    proc = MessageAdapter(MODEL, types=TYPES)
     before = _feed(proc, _paper_msgs(0.2)).outputs.forces.data
-    proc.set_model(model)
+    proc.reconfigure(model, proc.config)
     after = _feed(proc, _paper_msgs(0.3)).outputs.forces.data
     x, xd, xdd = (a[0] for a in paper.circle_trajectory(np.array([0.3])))
     np.testing.assert_allclose(after, inverse_dynamics(model, x, xd, xdd).f, rtol=1e-9)
@@ -370,10 +370,10 @@ def test_invalid_config_change_refused(changes, parameter):
 
 
 def test_config_change_applies():
-    proc = MessageProcessor(MODEL, types=TYPES)
+    proc = MessageAdapter(MODEL, types=TYPES)
     _, cfg = apply_parameter_changes(MODEL, proc.config, {'strict_yaw': True,
                                                           'queue_size': 3})
-    proc.set_config(cfg)
+    proc.reconfigure(proc.model, cfg)
     _reject(proc, _yawed_msgs(0.05), 'yaw_disagreement')
 
 
@@ -387,7 +387,7 @@ def test_parameter_table_covers_every_field():
 # ----------------------------------------------------------------------- diagnostics
 
 def test_diagnostics_levels_and_content():
-    proc = MessageProcessor(MODEL, types=TYPES)
+    proc = MessageAdapter(MODEL, types=TYPES)
     reporter = DiagnosticsReporter()
     rep = reporter.report(proc.stats())
     assert rep.level == OK and rep.message.startswith('idle')

@@ -15,7 +15,7 @@
 Property test of the node's message path: no input kills it or yields a bad force.
 
 Arbitrary numbers (NaN, inf, 1e300, valid ones), frame ids and stamps are fed as real
-Jazzy messages (rosbags typestore) into ``MessageProcessor``, in any order.
+Jazzy messages (rosbags typestore) into ``MessageAdapter``, in any order.
 """
 
 from hypothesis import given, settings, strategies as st
@@ -23,7 +23,7 @@ import numpy as np
 from pm5dyn_ros.codec.builders import motion_messages, wrench_message
 from pm5dyn_ros.codec.message_classes import MessageTypes
 from pm5dyn_ros.core import default_model, inverse_dynamics
-from pm5dyn_ros.pipeline import MessageProcessor, PipelineConfig
+from pm5dyn_ros.pipeline import MessageAdapter, PipelineConfig
 
 TYPES = MessageTypes.from_rosbags()
 MODEL = default_model()
@@ -51,7 +51,7 @@ wrench = st.tuples(st.integers(0, 20), frame, vec, vec)
 @given(samples=st.lists(sample, max_size=6), wrenches=st.lists(wrench, max_size=3))
 def test_no_input_raises_or_publishes_a_bad_force(samples, wrenches) -> None:
     """Every published force is finite and equals the core's result for that sample."""
-    proc = MessageProcessor(MODEL, PipelineConfig(), TYPES)
+    proc = MessageAdapter(MODEL, PipelineConfig(), TYPES)
     for stamp, fid, force, torque in wrenches:
         proc.add_wrench(wrench_message(TYPES, stamp * 1_000_000, fid, force, torque))
     for stamp, fid, p, q, v, w, a, wd, order in samples:
@@ -76,7 +76,7 @@ def test_no_input_raises_or_publishes_a_bad_force(samples, wrenches) -> None:
 
 def test_a_valid_sample_among_garbage_is_computed_exactly() -> None:
     """A good sample after rejected ones is computed as the core computes it."""
-    proc = MessageProcessor(MODEL, PipelineConfig(), TYPES)
+    proc = MessageAdapter(MODEL, PipelineConfig(), TYPES)
     bad = motion_messages(TYPES, 1, 'base', (np.nan, 0, 1), (0, 0, 0, 1), (0, 0, 0),
                           (0, 0, 0), (0, 0, 0), (0, 0, 0))
     for m, add in zip(bad, (proc.add_pose, proc.add_twist, proc.add_accel)):

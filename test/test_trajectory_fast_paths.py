@@ -29,9 +29,10 @@ from pm5dyn_ros.codec.builders import OutputBuilder, task_trajectory_message, wr
 from pm5dyn_ros.codec.message_classes import MessageTypes
 from pm5dyn_ros.codec.objects import trajectory_rows
 from pm5dyn_ros.codec.stamps import stamp_to_ns
-from pm5dyn_ros.core import default_model, inverse_dynamics
-from pm5dyn_ros.pipeline import MessageError, MessageProcessor, PipelineConfig
+from pm5dyn_ros.core import default_model, inverse_dynamics, WrenchFrame
+from pm5dyn_ros.pipeline import MessageAdapter, MessageError, PipelineConfig
 from pm5dyn_ros.pipeline.rules import checked_trajectory, STAND_IN_ROW
+from pm5dyn_ros.pipeline.wrench import AppliedWrench, WrenchTracker
 import pytest
 from rosbags.typesys import get_typestore, Stores
 
@@ -61,7 +62,7 @@ def test_unnormalised_input_durations_are_rebuilt_normalised(n):
     for point in msg.points:  # the same time, written as sec - 1 and nanosec + 1e9
         d = point.time_from_start
         point.time_from_start = TYPES.Duration(sec=d.sec - 1, nanosec=d.nanosec + NS)
-    out = MessageProcessor(MODEL, types=TYPES).add_trajectory(msg)
+    out = MessageAdapter(MODEL, types=TYPES).add_trajectory(msg)
     assert out.rejections == ()
     for m in (out.outputs.joint_trajectory, out.outputs.constraint_torque_trajectory):
         for point in m.points:
@@ -77,7 +78,7 @@ def test_partial_output_keeps_the_times_of_the_published_points():
     msg.points[4].transforms[0].rotation.x = 0.0
     msg.points[4].transforms[0].rotation.y = 0.0
     msg.points[4].transforms[0].rotation.z = 0.0
-    proc = MessageProcessor(MODEL, PipelineConfig(trajectory_partial_output=True), TYPES)
+    proc = MessageAdapter(MODEL, PipelineConfig(trajectory_partial_output=True), TYPES)
     out = proc.add_trajectory(msg)
     assert [(r.index, r.code) for r in out.rejections] == [(2, 'invalid_input'),
                                                            (4, 'zero_quaternion')]
@@ -85,7 +86,7 @@ def test_partial_output_keeps_the_times_of_the_published_points():
     assert out.published == tuple(good)
     for m in (out.outputs.joint_trajectory, out.outputs.constraint_torque_trajectory):
         assert _times_of(m.points) == tfs[good].tolist()
-    full = MessageProcessor(MODEL, types=TYPES).add_trajectory(_chunk(
+    full = MessageAdapter(MODEL, types=TYPES).add_trajectory(_chunk(
         0.3 + np.arange(6) / 1000.0)[0])
     for k, i in enumerate(good):
         np.testing.assert_array_equal(out.outputs.joint_trajectory.points[k].effort,
@@ -113,8 +114,8 @@ class _KeywordPoint:
 def test_keyword_only_point_classes_get_the_same_points():
     kw_types = dataclasses.replace(TYPES, JointTrajectoryPoint=_KeywordPoint)
     msg, tfs = _chunk(0.4 + np.arange(5) / 1000.0)
-    fast = MessageProcessor(MODEL, types=TYPES).add_trajectory(msg)
-    slow = MessageProcessor(MODEL, types=kw_types).add_trajectory(msg)
+    fast = MessageAdapter(MODEL, types=TYPES).add_trajectory(msg)
+    slow = MessageAdapter(MODEL, types=kw_types).add_trajectory(msg)
     for name in ('joint_trajectory', 'constraint_torque_trajectory'):
         a, b = getattr(fast.outputs, name).points, getattr(slow.outputs, name).points
         assert len(a) == len(b) == 5 and all(isinstance(p, _KeywordPoint) for p in b)
@@ -213,7 +214,7 @@ def test_one_point_names_a_missing_entry():
 def test_one_point_rejection_keeps_nan_state_and_counts():
     msg, tfs = _chunk([0.25])
     msg.points[0].velocities[0].angular.x = math.nan
-    proc = MessageProcessor(MODEL, types=TYPES)
+    proc = MessageAdapter(MODEL, types=TYPES)
     out = proc.add_trajectory(msg)
     assert out.outputs is None and out.published == ()
     assert [(r.index, r.code) for r in out.rejections] == [(0, 'invalid_input')]
@@ -226,11 +227,11 @@ def test_one_point_rejection_keeps_nan_state_and_counts():
 
 def test_chunk_task_states_equal_one_point_task_states():
     msg, tfs = _chunk(0.5 + np.arange(4) / 1000.0)
-    chunk = MessageProcessor(MODEL, types=TYPES).add_trajectory(msg)
+    chunk = MessageAdapter(MODEL, types=TYPES).add_trajectory(msg)
     assert chunk.x.shape == (4, 5)
     for k in range(4):
         one, _ = _chunk([0.5 + k / 1000.0])
-        out = MessageProcessor(MODEL, types=TYPES).add_trajectory(one)
+        out = MessageAdapter(MODEL, types=TYPES).add_trajectory(one)
         np.testing.assert_allclose(chunk.x[k], out.x[0], rtol=1e-12, atol=1e-15)
 
 
@@ -238,10 +239,10 @@ def test_chunk_task_states_equal_one_point_task_states():
 
 @pytest.mark.parametrize('frame', ['platform', 'base'])
 def test_one_wrench_for_every_point(frame):
-    proc = MessageProcessor(MODEL, types=TYPES)
-    proc.add_wrench(wrench_message(TYPES, STAMP - 10, frame, (1.0, 2.0, 3.0), (4.0, 5.0, 6.0)))
+    tracker = WrenchTracker(timeout_ns=10**8)
+    tracker.add(STAMP - 10, AppliedWrench(WrenchFrame(frame), (1.0, 2.0, 3.0), (4.0, 5.0, 6.0)))
     times = STAMP + np.arange(5, dtype=np.int64) * 1000
-    w = proc.processor.wrenches.take_times(times)
+    w = tracker.take_times(times)
     np.testing.assert_array_equal(w.force, np.tile([1.0, 2.0, 3.0], (5, 1)))
     np.testing.assert_array_equal(w.moment, np.tile([4.0, 5.0, 6.0], (5, 1)))
     assert w.in_platform.tolist() == [frame == 'platform'] * 5
@@ -254,7 +255,7 @@ def test_one_wrench_for_every_point(frame):
 def test_expired_wrench_not_counted_for_refused_points():
     msg, tfs = _chunk(np.array([0.0, 0.2, 0.3, 0.4]))
     msg.points[2].transforms[0].translation.x = math.nan
-    proc = MessageProcessor(MODEL, PipelineConfig(trajectory_partial_output=True), TYPES)
+    proc = MessageAdapter(MODEL, PipelineConfig(trajectory_partial_output=True), TYPES)
     proc.add_wrench(wrench_message(TYPES, STAMP, 'platform', (1.0, 0.0, 0.0),
                                    (0.0, 0.0, 0.0)))
     out = proc.add_trajectory(msg)

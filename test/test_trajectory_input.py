@@ -33,7 +33,7 @@ from pm5dyn_ros.codec.values import ACCELERATION, OMEGA, OMEGA_DOT, ORIENTATION,
 from pm5dyn_ros.codec.values import VELOCITY
 from pm5dyn_ros.core import default_model, inverse_dynamics_batch, WrenchFrame
 from pm5dyn_ros.core.kinematics import platform_motion, quaternion_from_matrix
-from pm5dyn_ros.pipeline import MessageError, MessageProcessor, PipelineConfig
+from pm5dyn_ros.pipeline import MessageAdapter, MessageError, PipelineConfig
 from pm5dyn_ros.pipeline.diagnostics import DiagnosticsReporter, ERROR
 from pm5dyn_ros.pipeline.rules import checked_trajectory
 import pytest
@@ -56,7 +56,7 @@ def _chunk(times, stamp=STAMP, joint='platform', frame='base', model=MODEL):
 
 def _single_path(x, xd, xdd, times_ns, wrenches=()):
     """Results of the three-topic (float) path, one sample per point."""
-    proc = MessageProcessor(MODEL, types=TYPES)
+    proc = MessageAdapter(MODEL, types=TYPES)
     out = []
     for i, t in enumerate(times_ns):
         for w in wrenches:
@@ -111,7 +111,7 @@ def test_conversion_reads_the_platform_joint_among_others():
     for k in range(3):
         np.testing.assert_allclose(rows[k, ORIENTATION], quaternion_from_matrix(rot[k]),
                                    atol=1e-15)
-    proc = MessageProcessor(MODEL, types=TYPES)
+    proc = MessageAdapter(MODEL, types=TYPES)
     out = proc.add_trajectory(msg)
     _assert_points_equal(out.outputs, _single_path(x, xd, xdd, tfs + STAMP))
 
@@ -133,7 +133,7 @@ def test_unnormalized_quaternion_normalized_like_three_topics():
 def test_whole_message_problems_rejected(code, edit):
     msg, *_ = _chunk([0.1, 0.2])
     edit(msg)
-    proc = MessageProcessor(MODEL, types=TYPES)
+    proc = MessageAdapter(MODEL, types=TYPES)
     out = proc.add_trajectory(msg)
     assert out.outputs is None and len(out.rejections) == 1
     assert out.rejections[0].code == code and out.rejections[0].index is None
@@ -151,7 +151,7 @@ def test_chunk_equals_single_sample_path_point_by_point(case):
     load = paper.LOAD_CASES[case]
     wrenches = [(int(tfs[0]) + STAMP, 'platform', load.force, load.moment)]
     single = _single_path(x, xd, xdd, tfs + STAMP, wrenches)
-    proc = MessageProcessor(MODEL, types=TYPES)
+    proc = MessageAdapter(MODEL, types=TYPES)
     proc.add_wrench(wrench_message(TYPES, *wrenches[0]))
     out = proc.add_trajectory(msg)
     assert out.rejections == () and out.notices == ()
@@ -165,7 +165,7 @@ def test_one_point_messages_equal_single_sample_path():
     x, xd, xdd = paper.circle_trajectory(times)
     stamps = STAMP + np.round(times * NS).astype(np.int64)
     single = _single_path(x, xd, xdd, stamps)
-    proc = MessageProcessor(MODEL, types=TYPES)
+    proc = MessageAdapter(MODEL, types=TYPES)
     for i, stamp in enumerate(stamps):
         # stamp + time_from_start is the point time, split differently each time
         tfs = i * 1000
@@ -183,7 +183,7 @@ def test_one_point_messages_equal_single_sample_path():
 def test_stamps_time_from_start_and_names_preserved():
     msg, tfs, *_ = _chunk([0.0, 0.25, 0.5, 1.75])
     config = PipelineConfig(joint_names=('a', 'b', 'c', 'd', 'e'), constraint_joint='tc')
-    out = MessageProcessor(MODEL, config, TYPES).add_trajectory(msg)
+    out = MessageAdapter(MODEL, config, TYPES).add_trajectory(msg)
     jt, tt = out.outputs.joint_trajectory, out.outputs.constraint_torque_trajectory
     assert list(jt.joint_names) == ['a', 'b', 'c', 'd', 'e'] and list(tt.joint_names) == ['tc']
     for m in (jt, tt):
@@ -204,7 +204,7 @@ def test_bad_points_reject_message_or_are_left_out(partial):
     msg, tfs, x, xd, xdd = _chunk(times)
     _nan_point(msg, 3)
     msg.points[5].transforms[0].translation.z = 1.45  # beyond the strokes
-    proc = MessageProcessor(MODEL, PipelineConfig(trajectory_partial_output=partial), TYPES)
+    proc = MessageAdapter(MODEL, PipelineConfig(trajectory_partial_output=partial), TYPES)
     out = proc.add_trajectory(msg)
     assert [(r.index, r.code) for r in out.rejections] == [(3, 'invalid_input'),
                                                            (5, 'stroke_limit')]
@@ -241,19 +241,19 @@ def test_bad_point_text_equals_one_point_message_text():
     msg.points[1].transforms[0].rotation.x = 0.0
     msg.points[1].transforms[0].rotation.y = 0.0
     msg.points[1].transforms[0].rotation.z = 0.0
-    chunk_out = MessageProcessor(MODEL, types=TYPES).add_trajectory(msg)
+    chunk_out = MessageAdapter(MODEL, types=TYPES).add_trajectory(msg)
     assert [r.code for r in chunk_out.rejections] == ['invalid_input', 'zero_quaternion']
     one = task_trajectory_message(TYPES, MODEL, STAMP, 'base', 'platform', tfs[:1], x[:1],
                                   xd[:1], xdd[:1])
     _nan_point(one, 0)
-    one_out = MessageProcessor(MODEL, types=TYPES).add_trajectory(one)
+    one_out = MessageAdapter(MODEL, types=TYPES).add_trajectory(one)
     assert one_out.rejections == chunk_out.rejections[:1]
 
 
 def test_time_from_start_must_increase():
     msg, *_ = _chunk([0.1, 0.2, 0.3])
     msg.points[2].time_from_start = msg.points[1].time_from_start
-    out = MessageProcessor(MODEL, types=TYPES).add_trajectory(msg)
+    out = MessageAdapter(MODEL, types=TYPES).add_trajectory(msg)
     assert [(r.index, r.code) for r in out.rejections] == [(2, 'time_not_increasing')]
     assert out.outputs is None
 
@@ -261,7 +261,7 @@ def test_time_from_start_must_increase():
 def test_missing_velocity_rejected():
     msg, *_ = _chunk([0.1, 0.2])
     msg.points[1].velocities = []
-    out = MessageProcessor(MODEL, types=TYPES).add_trajectory(msg)
+    out = MessageAdapter(MODEL, types=TYPES).add_trajectory(msg)
     assert [(r.index, r.code) for r in out.rejections] == [(1, 'invalid_input')]
     assert 'points[1].velocities' in out.rejections[0].message
 
@@ -276,11 +276,11 @@ def test_euler_singularity_and_yaw_rule_per_point():
     zeros = np.zeros((n, 3))
     msg = trajectory_message(TYPES, STAMP, 'base', 'platform', [0, 1, 2], pos, quat, zeros,
                              zeros, zeros, zeros)
-    out = MessageProcessor(MODEL, types=TYPES).add_trajectory(msg)
+    out = MessageAdapter(MODEL, types=TYPES).add_trajectory(msg)
     assert [(r.index, r.code) for r in out.rejections] == [(1, 'euler_singularity')]
     assert [w.code for w in out.notices] == ['yaw_disagreement']
     assert 'points[2].transforms[0].rotation yaw' in out.notices[0].message
-    strict = MessageProcessor(MODEL, PipelineConfig(strict_yaw=True), TYPES)
+    strict = MessageAdapter(MODEL, PipelineConfig(strict_yaw=True), TYPES)
     out = strict.add_trajectory(msg)
     assert [(r.index, r.code) for r in out.rejections] == [(1, 'euler_singularity'),
                                                            (2, 'yaw_disagreement')]
@@ -296,7 +296,7 @@ def test_wrench_looked_up_per_point_time():
     switch = int(point_times[7]) + 1        # second wrench from point 8 on, in {A}
     wrenches = [(int(point_times[0]), 'platform', load.force, load.moment),
                 (switch, 'base', (10.0, -20.0, 30.0), (1.0, 2.0, -3.0))]
-    proc = MessageProcessor(MODEL, types=TYPES)
+    proc = MessageAdapter(MODEL, types=TYPES)
     for w in wrenches:
         proc.add_wrench(wrench_message(TYPES, *w))
     out = proc.add_trajectory(msg)
@@ -316,7 +316,7 @@ def test_expired_wrench_gives_zero_and_warns_per_point():
     times = np.array([0.0, 0.05, 0.2, 0.3])
     msg, tfs, x, xd, xdd = _chunk(times)
     load = paper.LOAD_CASES['b']
-    proc = MessageProcessor(MODEL, types=TYPES)
+    proc = MessageAdapter(MODEL, types=TYPES)
     proc.add_wrench(wrench_message(TYPES, STAMP, 'platform', load.force, load.moment))
     out = proc.add_trajectory(msg)
     assert [w.code for w in out.notices] == ['wrench_expired']

@@ -14,9 +14,9 @@
 """
 The live feedforward node: desired platform motion in, actuator forces out.
 
-A thin rclpy shell around ``pipeline.wire.WireProcessor``. It declares the parameters
+A thin rclpy shell around ``pipeline.BytesProcessor``. It declares the parameters
 (``node.parameters``, from the two tables), subscribes to the inputs as serialized bytes
-and publishes the serialized outputs the wire processor returns (``codec.cdr``; the
+and publishes the serialized outputs the processor returns (``codec.cdr``; the
 bytes equal what rclpy would serialize), so rclpy builds no message objects on the 1 kHz
 path. Rejections and warnings are logged, throttled; lost input messages (the
 middleware's ``message_lost`` event) are counted and logged; ``/diagnostics`` is
@@ -31,7 +31,6 @@ import functools
 import importlib
 from typing import Any, List, Optional
 
-from pm5dyn_ros.codec import topics
 from pm5dyn_ros.codec.builders import diagnostic_array
 from pm5dyn_ros.codec.message_classes import MessageTypes
 from pm5dyn_ros.core import kernel, model_from_parameters, MODEL_PARAMETERS, ModelError
@@ -39,10 +38,10 @@ from pm5dyn_ros.core.errors import ParameterError
 from pm5dyn_ros.node.parameters import declare
 from pm5dyn_ros.node.run import run
 from pm5dyn_ros.pipeline import (
-    apply_parameter_changes, ConfigError, DynamicsProcessor, NODE_PARAMETERS, PipelineConfig,
+    apply_parameter_changes, BytesProcessor, ConfigError, NODE_PARAMETERS, PipelineConfig, topics,
 )
+from pm5dyn_ros.pipeline.bytes_processor import ERROR
 from pm5dyn_ros.pipeline.diagnostics import DiagnosticsReporter, WARN
-from pm5dyn_ros.pipeline.wire import ERROR, WireProcessor
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.event_handler import QoSMessageLostInfo, SubscriptionEventCallbacks
 from rclpy.node import Node
@@ -72,7 +71,7 @@ class DynamicsNode(Node):
         model = model_from_parameters(declare(
             self, MODEL_PARAMETERS, ModelError, 'the whole model is re-validated on change'))
         config = PipelineConfig().updated(declare(self, NODE_PARAMETERS, ConfigError))
-        self._wire = WireProcessor(model, config, self._log)
+        self._wire = BytesProcessor(model, config, self._log)
         self._types = MessageTypes.from_ros()
         self._reporter = DiagnosticsReporter()
         qos = QoSProfile(depth=config.qos_depth, reliability=ReliabilityPolicy.RELIABLE,
@@ -99,9 +98,9 @@ class DynamicsNode(Node):
                 'about 10x slower per sample (install a C compiler and rebuild)')
 
     @property
-    def processor(self) -> DynamicsProcessor:
-        """Return the DynamicsProcessor in use: model, config and counters."""
-        return self._wire.processor
+    def processor(self) -> BytesProcessor:
+        """Return the processor in use: model, config and counters (``stats``)."""
+        return self._wire
 
     def _on_message(self, topic: str, data: bytes) -> None:
         for name, raw in self._wire.handle(topic, data):

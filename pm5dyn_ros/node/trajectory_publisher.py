@@ -36,7 +36,7 @@ from typing import Any, List, Optional
 
 import numpy as np
 from pm5dyn_ros import paper
-from pm5dyn_ros.codec import cdr, topics
+from pm5dyn_ros.codec import cdr
 from pm5dyn_ros.codec.stamps import NS_PER_S
 from pm5dyn_ros.core import default_model
 from pm5dyn_ros.core.kinematics import platform_rows_from_task
@@ -44,7 +44,7 @@ from pm5dyn_ros.core.parameters import ParameterSpec, spec_table
 from pm5dyn_ros.node.dynamics_node import message_class
 from pm5dyn_ros.node.parameters import declare
 from pm5dyn_ros.node.run import run
-from pm5dyn_ros.pipeline import ConfigError
+from pm5dyn_ros.pipeline import ConfigError, topics
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 

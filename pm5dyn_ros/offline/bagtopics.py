@@ -23,8 +23,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 from typing import Dict, Iterable
 
-from pm5dyn_ros.codec.topics import DIAGNOSTICS, TOOL_TOPICS, TOPICS
 from pm5dyn_ros.core.errors import Pm5dynError
+from pm5dyn_ros.pipeline.topics import DIAGNOSTICS, TOOL_TOPICS, TOPICS
 
 #: node topic name -> message type (every topic a bag of the offline tools may hold).
 TOPIC_TYPES: Dict[str, str] = {name: topic.msgtype

@@ -18,7 +18,7 @@ Two sources of the motion (docs/identification.md section 6):
 
 - **motion topics** (default): ``desired_pose`` / ``desired_twist`` / ``desired_accel``,
   paired, checked and projected onto the task coordinates exactly as the dynamics node
-  does (``pipeline.DynamicsProcessor``: the same stamps rule, tolerance, frames, yaw
+  does (``pipeline.DynamicsEngine``: the same stamps rule, tolerance, frames, yaw
   rule; samples the node would reject are left out and counted by reason); each sample
   takes the ``measured_joint_state`` with the nearest stamp within ``sync_tolerance``.
 - **joint positions** (``from_joint_positions``): only ``measured_joint_state``; x from
@@ -40,14 +40,14 @@ from typing import Any, Callable, Dict, List, Optional, Tuple
 import numpy as np
 from pm5dyn_ros.codec import cdr
 from pm5dyn_ros.codec.stamps import NS_PER_S
-from pm5dyn_ros.codec.topics import EXTERNAL_WRENCH, MEASURED_JOINT_STATE, MOTION_INPUTS
 from pm5dyn_ros.core import Model
 from pm5dyn_ros.ident.joint_data import DifferentiationOptions, task_states_from_lengths
 from pm5dyn_ros.ident.regressor import IdentificationError, IdentificationErrorCode
 from pm5dyn_ros.offline.bagio import BagReader
 from pm5dyn_ros.offline.bagtopics import BagTopics
-from pm5dyn_ros.pipeline import DynamicsProcessor, PipelineConfig
+from pm5dyn_ros.pipeline import DynamicsEngine, PipelineConfig
 from pm5dyn_ros.pipeline.pairing import ACCEL, POSE, Sample, TWIST
+from pm5dyn_ros.pipeline.topics import EXTERNAL_WRENCH, MEASURED_JOINT_STATE, MOTION_INPUTS
 from pm5dyn_ros.pipeline.wrench import WrenchBatch, WrenchLookup
 
 _DECODERS = {POSE: cdr.decode_pose_stamped, TWIST: cdr.decode_twist_stamped,
@@ -151,7 +151,7 @@ def read_identification_data(path: Path, model: Model, options: DataOptions,
     joint_topic, wrench_topic = topics[MEASURED_JOINT_STATE], topics[EXTERNAL_WRENCH]
     motion_topics = {} if options.from_joint_positions else topics.types(MOTION_INPUTS)
     kinds = dict(zip(motion_topics, (POSE, TWIST, ACCEL)))
-    processor = DynamicsProcessor(model, config)
+    processor = DynamicsEngine(model, config)
     joints = _JointStates(tuple(config.joint_names), options.from_joint_positions)
     samples: List[Sample] = []
     lookups: List[WrenchLookup] = []
@@ -170,14 +170,14 @@ def read_identification_data(path: Path, model: Model, options: DataOptions,
             if topic == joint_topic:
                 joints.add(reader.typestore.deserialize_cdr(item.msg, joint_type))
                 if options.from_joint_positions:
-                    lookups.append(processor.wrench_at(joints.stamps[-1]))
+                    lookups.append(processor.take_wrench(joints.stamps[-1]))
             elif topic == wrench_topic:
                 processor.add_wrench(cdr.decode_wrench_stamped(item.msg))
             else:
                 sample = processor.pair(kinds[topic], _DECODERS[kinds[topic]](item.msg))
                 if sample is not None:
                     samples.append(sample)
-                    lookups.append(processor.wrench_at(sample.stamp_ns))
+                    lookups.append(processor.take_wrench(sample.stamp_ns))
             if progress is not None and done % 4096 == 0:
                 progress(done, total)
         processor.flush()
@@ -206,7 +206,7 @@ def _from_positions(path: Path, model: Model, options: DataOptions, joints: _Joi
                               {'filter_edges': trimmed} if trimmed else {}, counts, str(path))
 
 
-def _from_motion(path: Path, options: DataOptions, processor: DynamicsProcessor,
+def _from_motion(path: Path, options: DataOptions, processor: DynamicsEngine,
                  joints: _JointStates, samples: List[Sample], lookups: List[WrenchLookup],
                  counts: Dict[str, int]) -> IdentificationData:
     dropped: Dict[str, int] = {}

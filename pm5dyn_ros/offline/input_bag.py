@@ -43,9 +43,6 @@ import numpy as np
 from pm5dyn_ros.codec import builders
 from pm5dyn_ros.codec.message_classes import MessageTypes
 from pm5dyn_ros.codec.stamps import seconds_to_ns
-from pm5dyn_ros.codec.topics import (
-    DESIRED_TRAJECTORY, EXTERNAL_WRENCH, INPUTS, MEASURED_JOINT_STATE, MOTION_INPUTS,
-)
 from pm5dyn_ros.codec.values import ACCELERATION, OMEGA, OMEGA_DOT, ORIENTATION, POSITION, VELOCITY
 from pm5dyn_ros.core import default_model, inverse_dynamics_batch, Model, Pm5dynError, Status
 from pm5dyn_ros.core.kinematics import platform_rows_from_task
@@ -53,6 +50,9 @@ from pm5dyn_ros.offline.bagio import BagWriter, Storage
 from pm5dyn_ros.offline.bagtopics import BagTopics
 from pm5dyn_ros.paper import circle_trajectory, DURATION, LOAD_CASES, sample_times
 from pm5dyn_ros.pipeline import PipelineConfig
+from pm5dyn_ros.pipeline.topics import (
+    DESIRED_TRAJECTORY, EXTERNAL_WRENCH, INPUTS, MEASURED_JOINT_STATE, MOTION_INPUTS,
+)
 
 #: Default stamp of the first sample (s); a zero stamp means "unset" to many ROS tools.
 DEFAULT_START = 1.0

@@ -15,7 +15,7 @@
 Replay a recorded bag through the node's pipeline: bag -> decode -> rules -> outputs.
 
 Every message is decoded from its stored bytes (``codec``) and fed to the node's own
-``DynamicsProcessor`` in bag order (checks, pairing, the wrench rule); complete
+``DynamicsEngine`` in bag order (checks, pairing, the wrench rule); complete
 three-topic samples are computed ``chunk`` at a time by its batch path
 (``process_samples``: the node's rules and rejection codes, one kernel call) and
 desired_trajectory messages one by one (``add_trajectory``). The outputs go to the output
@@ -32,9 +32,6 @@ from typing import Callable, Dict, List, Optional
 
 import numpy as np
 from pm5dyn_ros.codec import cdr
-from pm5dyn_ros.codec.topics import (
-    DESIRED_TRAJECTORY, EXTERNAL_WRENCH, MOTION_INPUTS, SAMPLE_OUTPUTS, TRAJECTORY_OUTPUTS,
-)
 from pm5dyn_ros.codec.values import StampedValues
 from pm5dyn_ros.core import default_model, DynamicsResult, Model
 from pm5dyn_ros.offline.bagio import BagReader, BagWriter, CorruptBagError, prepare_output
@@ -43,11 +40,14 @@ from pm5dyn_ros.offline.bagtopics import BagTopics
 from pm5dyn_ros.offline.csvout import CsvWriter
 from pm5dyn_ros.offline.plots import plot_forces, SeriesRecorder
 from pm5dyn_ros.offline.summary import ReplaySummary
-from pm5dyn_ros.pipeline import BatchOutcome, DynamicsProcessor, PipelineConfig
+from pm5dyn_ros.pipeline import BatchOutcome, PipelineConfig
 from pm5dyn_ros.pipeline import TrajectoryOutcome
+from pm5dyn_ros.pipeline.bytes_processor import BytesProcessor, Messages
 from pm5dyn_ros.pipeline.pairing import ACCEL, POSE, Sample, TWIST
 from pm5dyn_ros.pipeline.rules import result_rows
-from pm5dyn_ros.pipeline.wire import Messages, WireProcessor
+from pm5dyn_ros.pipeline.topics import (
+    DESIRED_TRAJECTORY, EXTERNAL_WRENCH, MOTION_INPUTS, SAMPLE_OUTPUTS, TRAJECTORY_OUTPUTS,
+)
 from pm5dyn_ros.pipeline.wrench import WrenchLookup
 
 #: Samples computed per batch.
@@ -149,7 +149,7 @@ class _Sinks:
             self.series.add((stamps - self.origin_ns) * 1e-9, res.f, res.tau_c)
 
 
-def _compute(processor: DynamicsProcessor, pending: _Pending, sinks: _Sinks,
+def _compute(processor: BytesProcessor, pending: _Pending, sinks: _Sinks,
              summary: ReplaySummary) -> None:
     """Compute the pending samples with the node's batch path, write them, clear them."""
     if pending.samples:
@@ -241,12 +241,12 @@ def _run(reader: BagReader, wanted: Dict[str, str], options: ReplayOptions,
     topics = options.topics
     kinds = {topics[name]: kind for name, kind in zip(MOTION_INPUTS, (POSE, TWIST, ACCEL))}
     wrench_topic = topics[EXTERNAL_WRENCH]
-    wire = WireProcessor(options.model, options.config)
-    processor = wire.processor
+    wire = BytesProcessor(options.model, options.config)
+    processor = wire
     pending = _Pending()
     counts = dict.fromkeys(wanted, 0)
     summary.messages = counts
-    pair, add_wrench, wrench_at = wire.pair, wire.add_wrench, processor.wrench_at
+    pair, add_wrench, take_wrench = wire.pair, wire.store_wrench, processor.take_wrench
     samples, wrenches, times = pending.samples, pending.wrenches, pending.times
     chunk = options.chunk
     try:
@@ -259,7 +259,7 @@ def _run(reader: BagReader, wanted: Dict[str, str], options: ReplayOptions,
                     if sample is None:
                         continue
                     samples.append(sample)
-                    wrenches.append(wrench_at(sample.stamp_ns))
+                    wrenches.append(take_wrench(sample.stamp_ns))
                     times.append(time_ns)
                     if len(samples) >= chunk:
                         _compute(processor, pending, sinks, summary)
@@ -279,14 +279,9 @@ def _run(reader: BagReader, wanted: Dict[str, str], options: ReplayOptions,
             progress(sum(counts.values()), total)
 
 
-def _trajectory(wire: WireProcessor, sinks: _Sinks, summary: ReplaySummary, data: bytes,
+def _trajectory(wire: BytesProcessor, sinks: _Sinks, summary: ReplaySummary, data: bytes,
                 time_ns: int) -> None:
     """Compute and write one desired_trajectory message (bag time ``time_ns``)."""
-    processor = wire.processor
-    try:
-        rows = cdr.decode_multidof_trajectory(data, processor.config.platform_joint)
-    except cdr.CdrError as exc:
-        processor.reject_message(DESIRED_TRAJECTORY, exc.code, str(exc))
-        return
-    outcome = processor.add_trajectory(rows)
-    sinks.write_trajectory(outcome, wire.trajectory_messages(outcome), time_ns, summary)
+    outcome, messages = wire.add_trajectory(data)
+    if outcome is not None:  # else undecodable: counted
+        sinks.write_trajectory(outcome, messages, time_ns, summary)

@@ -14,22 +14,26 @@
 """
 The ROS-free pipeline of the dynamics node: checks, pairing, wrench rule, computation.
 
-Decoded inputs (``pm5dyn_ros.codec.values``) go into a ``DynamicsProcessor`` and come out
-as results or named rejections; ``MessageProcessor`` does the same for message objects.
+Serialized messages go into the node's ``BytesProcessor`` (``bytes_processor``) and come
+out as serialized messages; message objects go into a ``MessageAdapter`` and come out as
+message objects. Both run the rules of one ``DynamicsEngine`` (decoded values in,
+results or named rejections out), which the replay and the identification use too.
 """
 
+from pm5dyn_ros.pipeline.bytes_processor import BytesProcessor
 from pm5dyn_ros.pipeline.compute import BatchOutcome, Computed, SampleOutcome
 from pm5dyn_ros.pipeline.config import (
     apply_parameter_changes, ConfigError, NODE_PARAMETERS, PipelineConfig,
 )
 from pm5dyn_ros.pipeline.counters import Counters
-from pm5dyn_ros.pipeline.message_processor import MessageProcessor
-from pm5dyn_ros.pipeline.processor import DynamicsProcessor
+from pm5dyn_ros.pipeline.engine import DynamicsEngine
+from pm5dyn_ros.pipeline.message_adapter import MessageAdapter
 from pm5dyn_ros.pipeline.rules import MessageError, Notice, Rejection, REJECTION_REASONS
 from pm5dyn_ros.pipeline.trajectory import TrajectoryOutcome
 
 __all__ = [
-    'apply_parameter_changes', 'BatchOutcome', 'Computed', 'ConfigError', 'Counters',
-    'DynamicsProcessor', 'MessageError', 'MessageProcessor', 'NODE_PARAMETERS', 'Notice',
-    'PipelineConfig', 'Rejection', 'REJECTION_REASONS', 'SampleOutcome', 'TrajectoryOutcome',
+    'apply_parameter_changes', 'BatchOutcome', 'BytesProcessor', 'Computed', 'ConfigError',
+    'Counters', 'DynamicsEngine', 'MessageAdapter', 'MessageError', 'NODE_PARAMETERS',
+    'Notice', 'PipelineConfig', 'Rejection', 'REJECTION_REASONS', 'SampleOutcome',
+    'TrajectoryOutcome',
 ]

@@ -14,7 +14,7 @@
 """
 The pipeline's counters: one set, kept by the processor, read by diagnostics and summaries.
 
-``Counters`` is mutable and owned by one ``DynamicsProcessor`` (the pairing and the
+``Counters`` is mutable and owned by one ``DynamicsEngine`` (the pairing and the
 wrench rule count into it too); ``Counters.snapshot`` returns an independent copy for
 the diagnostics, the replay summary and tests. Totals are since start.
 """

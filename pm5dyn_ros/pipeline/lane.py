@@ -34,7 +34,7 @@ which every rule passes, in one or two C calls:
   bytes when ``tfs_ns >= 0``.
 
 None means "not the common case": nothing was changed, and the caller
-(``wire.WireProcessor``) runs the Python path on the same input, which gives the named
+(``wire.BytesProcessor``) runs the Python path on the same input, which gives the named
 rejection, the warning, or the same answer. The counters are kept by the caller with the
 processor's own methods. So the lane changes no rule; it only skips the Python calls
 when no rule has anything to say. ``test/test_lane.py`` checks that the two paths give

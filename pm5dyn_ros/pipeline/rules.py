@@ -31,10 +31,10 @@ import math
 from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
-from pm5dyn_ros.codec.topics import DESIRED_POSE, DESIRED_TRAJECTORY, DESIRED_TWIST
 from pm5dyn_ros.codec.values import MOTION_COLUMNS, ORIENTATION, TrajectoryRows
 from pm5dyn_ros.core import DynamicsResult, Model, SampleError, Status
 from pm5dyn_ros.core.errors import Pm5dynError
+from pm5dyn_ros.pipeline.topics import DESIRED_POSE, DESIRED_TRAJECTORY, DESIRED_TWIST
 
 Quat = Tuple[float, float, float, float]
 

@@ -79,9 +79,14 @@ class TrajectoryOutcome:
         return self.time_from_start_ns[list(self.published)]
 
 
-def process_trajectory(model: Model, config: PipelineConfig, counters: Counters,
+def compute_trajectory(model: Model, config: PipelineConfig, counters: Counters,
                        wrenches: WrenchTracker, rows: TrajectoryRows) -> TrajectoryOutcome:
-    """Apply the rules to every point of a decoded desired_trajectory and compute them."""
+    """
+    Apply the rules to every point of a decoded desired_trajectory and compute them.
+
+    Counts the rejections, the warnings and a message withheld or published in part; the
+    caller counts a published message (``engine.LaneHooks.accepted_points``).
+    """
     stamp = rows.stamp_ns
     tfs = np.asarray(rows.time_from_start_ns, dtype=np.int64)
     error = trajectory_error(rows, config.base_frame)
@@ -109,7 +114,5 @@ def process_trajectory(model: Model, config: PipelineConfig, counters: Counters,
     else:
         published = tuple(np.flatnonzero(out.good).tolist())
         counters.trajectories_partial += bool(rejected)
-        counters.computed += len(published)
-        counters.trajectories_computed += 1
     return TrajectoryOutcome(stamp, tfs, out.computed, out.rejections, out.notices,
                              published, tuple(times.tolist()), x)

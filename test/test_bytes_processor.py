@@ -12,24 +12,24 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 """
-The node's bytes path (``WireProcessor``): the same outputs as message objects, no crash.
+The node's bytes path (``BytesProcessor``): the same outputs as message objects, no crash.
 
-The rclpy node only moves what ``WireProcessor.handle`` returns, so these tests are the
+The rclpy node only moves what ``BytesProcessor.handle`` returns, so these tests are the
 node's message path without ROS: outputs byte-for-byte equal to rosbags' serialization
-of the message objects ``MessageProcessor`` builds; garbage bytes on any topic are
+of the message objects ``MessageAdapter`` builds; garbage bytes on any topic are
 counted rejections, never exceptions; every published force equals the core's.
 """
 
 from hypothesis import given, settings, strategies as st
 import numpy as np
 from pm5dyn_ros import paper
-from pm5dyn_ros.codec import cdr, topics
+from pm5dyn_ros.codec import cdr
 from pm5dyn_ros.codec.builders import task_messages, task_trajectory_message, wrench_message
 from pm5dyn_ros.codec.message_classes import MessageTypes
 from pm5dyn_ros.core import default_model
 from pm5dyn_ros.offline.bagio import jazzy_typestore
-from pm5dyn_ros.pipeline import MessageProcessor, PipelineConfig
-from pm5dyn_ros.pipeline.wire import ERROR, WireProcessor
+from pm5dyn_ros.pipeline import MessageAdapter, PipelineConfig, topics
+from pm5dyn_ros.pipeline.bytes_processor import BytesProcessor, ERROR
 import pytest
 
 TYPESTORE = jazzy_typestore()
@@ -60,7 +60,7 @@ TRAJECTORY_FIELDS = [(topics.JOINT_TRAJECTORY, 'joint_trajectory'),
                    constraint_joint='tc'),
 ])
 def test_three_topic_bytes_equal_the_message_objects(config) -> None:
-    wire, objects = WireProcessor(MODEL, config), MessageProcessor(MODEL, config, TYPES)
+    wire, objects = BytesProcessor(MODEL, config), MessageAdapter(MODEL, config, TYPES)
     load = paper.LOAD_CASES['b']
     times = paper.sample_times(20.0)[:12]
     x, xd, xdd = paper.circle_trajectory(times)
@@ -77,14 +77,14 @@ def test_three_topic_bytes_equal_the_message_objects(config) -> None:
             out, ref = wire.handle(name, _bytes(msg)), add(msg)
         assert ref.outputs is not None
         assert out == _serialized(ref.outputs, fields)
-    assert wire.processor.stats().computed == len(times)
+    assert wire.stats().computed == len(times)
 
 
 @pytest.mark.parametrize('partial', [False, True])
 @pytest.mark.parametrize('n', [1, 7])
 def test_trajectory_bytes_equal_the_message_objects(n, partial) -> None:
     config = PipelineConfig(trajectory_partial_output=partial)
-    wire, objects = WireProcessor(MODEL, config), MessageProcessor(MODEL, config, TYPES)
+    wire, objects = BytesProcessor(MODEL, config), MessageAdapter(MODEL, config, TYPES)
     times = 0.4 + np.arange(n) / 1000.0
     x, xd, xdd = paper.circle_trajectory(times)
     tfs = np.round((times - times[0]) * NS).astype(np.int64) + 17
@@ -96,8 +96,7 @@ def test_trajectory_bytes_equal_the_message_objects(n, partial) -> None:
         assert out == [] and not partial
     else:
         assert out == _serialized(ref.outputs, TRAJECTORY_FIELDS)
-    assert ref.published == wire.processor.add_trajectory(
-        cdr.decode_multidof_trajectory(_bytes(msg), 'platform')).published
+    assert ref.published == wire.add_trajectory(_bytes(msg))[0].published
 
 
 @settings(max_examples=200, deadline=None)
@@ -105,20 +104,20 @@ def test_trajectory_bytes_equal_the_message_objects(n, partial) -> None:
        data=st.binary(max_size=300))
 def test_garbage_bytes_are_counted_never_raised(topic, data) -> None:
     logged = []
-    wire = WireProcessor(MODEL, log=lambda level, text: logged.append((level, text)))
+    wire = BytesProcessor(MODEL, log=lambda level, text: logged.append((level, text)))
     assert wire.handle(topic, data) == [] or topic == topics.DESIRED_TRAJECTORY
-    stats = wire.processor.stats()
+    stats = wire.stats()
     if logged:
         assert logged[0][0] == ERROR
     assert sum(stats.rejected.values()) + sum(stats.wrench_rejected.values()) <= 1
 
 
 def test_truncated_message_is_a_named_rejection() -> None:
-    wire = WireProcessor(MODEL)
+    wire = BytesProcessor(MODEL)
     pose = _bytes(task_messages(TYPES, MODEL, NS, 'base', (0.1, 0, 0.98, 0, 0), (0,) * 5,
                                 (0,) * 5)[0])
     assert wire.handle(topics.DESIRED_POSE, pose[:30]) == []
-    stats = wire.processor.stats()
+    stats = wire.stats()
     assert stats.rejected == {'truncated_message': 1}
     assert stats.last_rejection.startswith('desired_pose: ')
 
@@ -139,7 +138,7 @@ MOTION_TYPES = ('geometry_msgs/msg/PoseStamped', 'geometry_msgs/msg/TwistStamped
                         max_size=6))
 def test_any_numbers_in_bytes_give_what_the_message_objects_give(samples) -> None:
     """Arbitrary values in any order: the bytes path publishes exactly the objects path's."""
-    wire, objects = WireProcessor(MODEL), MessageProcessor(MODEL, types=TYPES)
+    wire, objects = BytesProcessor(MODEL), MessageAdapter(MODEL, types=TYPES)
     encoders = (cdr.encode_pose_stamped, cdr.encode_twist_stamped, cdr.encode_accel_stamped)
     adders = (objects.add_pose, objects.add_twist, objects.add_accel)
     for stamp, frame, p, q, rest, order in samples:
@@ -155,22 +154,22 @@ def test_any_numbers_in_bytes_give_what_the_message_objects_give(samples) -> Non
             forces = TYPESTORE.deserialize_cdr(out[0][1], 'std_msgs/msg/Float64MultiArray')
             assert np.isfinite(forces.data).all()
             np.testing.assert_array_equal(forces.data, ref.result.f)
-    assert wire.processor.stats().rejected == objects.stats().rejected
+    assert wire.stats().rejected == objects.stats().rejected
 
 
 def test_stamp_gaps_of_a_fixed_rate_stream_count_missing_messages() -> None:
     """A 1 kHz stream with messages taken out: each missing one is counted and warned."""
     from pm5dyn_ros.pipeline.diagnostics import DiagnosticsReporter, WARN
-    wire = WireProcessor(MODEL)
+    wire = BytesProcessor(MODEL)
     reporter = DiagnosticsReporter()
-    reporter.report(wire.processor.stats())
+    reporter.report(wire.stats())
     kept = [k for k in range(200) if k % 10 != 3 and not 50 <= k < 60]  # 19 + 10 missing
     x, xd, xdd = paper.circle_trajectory(np.array(kept) / 1000.0)
     for i, k in enumerate(kept):
         for name, msg in zip(topics.MOTION_INPUTS, task_messages(
                 TYPES, MODEL, NS + k * 1_000_000, 'base', x[i], xd[i], xdd[i])):
             wire.handle(name, _bytes(msg))
-    stats = wire.processor.stats()
+    stats = wire.stats()
     assert stats.messages_missing == dict.fromkeys(topics.MOTION_INPUTS, 29)
     report = reporter.report(stats)
     assert report.level == WARN and '87 input messages missing' in report.message
@@ -189,11 +188,11 @@ def test_irregular_stamps_are_not_counted_as_missing() -> None:
 
 
 def test_a_missing_trajectory_chunk_is_counted_point_by_point() -> None:
-    wire = WireProcessor(MODEL)
+    wire = BytesProcessor(MODEL)
     tfs = np.arange(4) * 1_000_000
     for k in (0, 1, 3, 4):  # chunk 2 (4 points) never arrives
         t = (4 * k + np.arange(4)) / 1000.0
         msg = task_trajectory_message(TYPES, MODEL, NS + 4 * k * 1_000_000, 'base', 'platform',
                                       tfs, *paper.circle_trajectory(t))
         assert wire.handle(topics.DESIRED_TRAJECTORY, _bytes(msg))
-    assert wire.processor.stats().messages_missing == {topics.DESIRED_TRAJECTORY: 4}
+    assert wire.stats().messages_missing == {topics.DESIRED_TRAJECTORY: 4}

@@ -12,17 +12,24 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 """
-The dynamics node's processing, without rclpy: decoded inputs in, results out.
+The dynamics node's rules on decoded inputs, without rclpy: decoded values in, results out.
 
-``DynamicsProcessor`` owns a ``Model``, a ``PipelineConfig`` and the ``Counters``. Its
+``DynamicsEngine`` owns a ``Model``, a ``PipelineConfig`` and the ``Counters``. Its
 ``add_pose``, ``add_twist``, ``add_accel`` and ``add_wrench`` take decoded messages
 (``codec.values.StampedValues``, from ``codec.cdr`` or ``codec.objects``): each part is
 checked on arrival (``rules``), paired by stamp (``pairing``) and, once its sample is
 complete, computed with the external wrench that applies (``wrench``) and judged
-(``compute.compute_batch``, N = 1). ``add_trajectory`` takes a decoded desired_trajectory message
-(``trajectory.process_trajectory``). ``pair`` + ``process_samples`` is the batch form the
-replay uses. What comes out are results, never messages: the node encodes them to bytes
-(``codec.cdr``), library users to message objects (``MessageProcessor``).
+(``compute.compute_batch``, N = 1). ``add_trajectory`` takes a decoded desired_trajectory
+message (``trajectory.compute_trajectory``). ``pair`` + ``take_wrench`` +
+``process_samples`` is the batch form the replay and the identification use: the same
+rules on many samples in one kernel call. What comes out are results, never messages:
+``BytesProcessor`` encodes them to bytes, ``MessageAdapter`` to message objects.
+
+The fast lane (``lane``) reaches the engine through one internal interface,
+``LaneHooks`` (``lane_hooks``): each hook is a step the Python path takes too (pairing a
+checked part, storing a checked wrench, the missing-message count and the wrench rule of
+a message, counting an accepted sample or message), so a message the lane answers is
+counted exactly as one the Python path answers.
 """
 
 from __future__ import annotations
@@ -32,9 +39,6 @@ from typing import Any, Callable, Dict, Optional, Sequence, Tuple
 
 import numpy as np
 from pm5dyn_ros.codec.stamps import seconds_to_ns
-from pm5dyn_ros.codec.topics import (
-    DESIRED_ACCEL, DESIRED_POSE, DESIRED_TRAJECTORY, DESIRED_TWIST, EXTERNAL_WRENCH,
-)
 from pm5dyn_ros.codec.values import StampedValues, TrajectoryRows
 from pm5dyn_ros.core import Model, WrenchFrame
 from pm5dyn_ros.pipeline.compute import BatchOutcome, compute_batch, SampleOutcome
@@ -46,29 +50,34 @@ from pm5dyn_ros.pipeline.rules import (
     checked_pose, checked_vectors, frame_error, MessageError, Rejection, SAMPLE_FIELDS,
     STAND_IN_ROW,
 )
-from pm5dyn_ros.pipeline.trajectory import process_trajectory, TrajectoryOutcome
-from pm5dyn_ros.pipeline.wrench import AppliedWrench, WrenchBatch, WrenchLookup, WrenchTracker
+from pm5dyn_ros.pipeline.topics import (
+    DESIRED_ACCEL, DESIRED_POSE, DESIRED_TRAJECTORY, DESIRED_TWIST, EXTERNAL_WRENCH,
+)
+from pm5dyn_ros.pipeline.trajectory import compute_trajectory, TrajectoryOutcome
+from pm5dyn_ros.pipeline.wrench import (
+    AppliedWrench, Load, WrenchBatch, WrenchLookup, WrenchTracker,
+)
 
 #: The node topic of each part kind.
 PART_TOPICS: Dict[str, str] = {POSE: DESIRED_POSE, TWIST: DESIRED_TWIST, ACCEL: DESIRED_ACCEL}
-_SAMPLE_NAMES = SAMPLE_FIELDS
 _TWIST_PARTS = ('linear', 'angular')
 _new = tuple.__new__  # a NamedTuple of a tuple, without its __new__'s argument parsing
+Geometry = Tuple[Sequence[float], float]  # stroke margins (5), condition number
 
 
-class DynamicsProcessor:
+class DynamicsEngine:
     """Decoded messages in, results (or a named rejection) out; see the module docstring."""
 
     def __init__(self, model: Model, config: PipelineConfig = PipelineConfig()) -> None:
-        """Create a processor for ``model`` with the node parameters ``config``."""
+        """Create an engine for ``model`` with the node parameters ``config``."""
         self._model = model
         self._config = config.validate()
-        self.counters = Counters()
+        self._counters = Counters()
         self._times = TimingWindow(config.timing_window)
         self._trajectory_times = TimingWindow(config.timing_window)
         self._sync = StampSynchronizer(seconds_to_ns(config.sync_tolerance),
-                                       config.queue_size, self.counters)
-        self.wrenches = WrenchTracker(seconds_to_ns(config.wrench_timeout))
+                                       config.queue_size, self._counters)
+        self._wrenches = WrenchTracker(seconds_to_ns(config.wrench_timeout))
         self._gaps = {topic: StampGaps() for topic in PART_TOPICS.values()}
         self._gaps[DESIRED_TRAJECTORY] = StampGaps()
         self._part_gaps = {kind: self._gaps[topic] for kind, topic in PART_TOPICS.items()}
@@ -76,6 +85,8 @@ class DynamicsProcessor:
             POSE: lambda v: checked_pose(v, self._config.quaternion_tolerance),
             TWIST: lambda v: checked_vectors(v, f'{DESIRED_TWIST}.twist', _TWIST_PARTS),
             ACCEL: lambda v: checked_vectors(v, f'{DESIRED_ACCEL}.accel', _TWIST_PARTS)}
+        #: The fast lane's way in (internal: ``BytesProcessor`` uses it).
+        self.lane_hooks = LaneHooks(self)
 
     # ------------------------------------------------------------------ configuration
 
@@ -84,32 +95,33 @@ class DynamicsProcessor:
         """Return the model in use."""
         return self._model
 
-    def set_model(self, model: Model) -> None:
-        """Use ``model`` (a ``Model`` from ``model_from_parameters`` is valid) from now on."""
-        self._model = model
-
     @property
     def config(self) -> PipelineConfig:
         """Return the node parameters in use."""
         return self._config
 
-    def set_config(self, config: PipelineConfig) -> None:
-        """Use ``config`` (validated here); pairing restarts if its parameters changed."""
+    def reconfigure(self, model: Model, config: PipelineConfig) -> None:
+        """
+        Use ``model`` and ``config`` (validated here) from the next input on.
+
+        Pairing restarts (pending samples are dropped) if its parameters changed.
+        """
         config.validate()
         old = self._config
         if (config.sync_tolerance, config.queue_size) != (old.sync_tolerance, old.queue_size):
             self._sync.flush()
             self._sync = StampSynchronizer(seconds_to_ns(config.sync_tolerance),
-                                           config.queue_size, self.counters)
+                                           config.queue_size, self._counters)
         if config.timing_window != old.timing_window:
             self._times = TimingWindow(config.timing_window)
             self._trajectory_times = TimingWindow(config.timing_window)
-        self.wrenches.timeout_ns = seconds_to_ns(config.wrench_timeout)
+        self._wrenches.timeout_ns = seconds_to_ns(config.wrench_timeout)
+        self._model = model
         self._config = config
 
     def stats(self) -> Counters:
         """Return a snapshot of every counter, with the compute-time percentiles (us)."""
-        snap = self.counters.snapshot()
+        snap = self._counters.snapshot()
         snap.compute_time_us = self._times.percentiles_us()
         snap.trajectory_time_us = self._trajectory_times.percentiles_us()
         return snap
@@ -139,88 +151,42 @@ class DynamicsProcessor:
                                      ('force', 'torque'))
         except MessageError as exc:
             return self._reject_wrench(exc.code, str(exc))
-        return self.add_checked_wrench(wrench.stamp_ns, wrench.frame_id, values)
-
-    def add_checked_wrench(self, stamp_ns: int, frame_id: str,
-                           values: Tuple[float, ...]) -> Optional[Rejection]:
-        """``add_wrench`` of finite values: a rejection (not a known frame) or None."""
-        cfg = self._config
-        if frame_id == cfg.base_frame:
-            frame = WrenchFrame.BASE
-        elif frame_id == cfg.platform_frame:
-            frame = WrenchFrame.PLATFORM
-        else:
-            return self._reject_wrench('unknown_frame_id', (
-                f'{EXTERNAL_WRENCH}.header.frame_id = {frame_id!r}: expected the base '
-                f'frame {cfg.base_frame!r} or the platform frame {cfg.platform_frame!r}'))
-        self.wrenches.add(stamp_ns, _new(AppliedWrench, (frame, values[0:3], values[3:6])))
-        return None
+        return self.lane_hooks.store_checked_wrench(wrench.stamp_ns, wrench.frame_id, values)
 
     def _reject_wrench(self, code: str, message: str) -> Rejection:
-        self.counters.note_rejection(code, message, wrench=True)
+        self._counters.note_rejection(code, message, wrench=True)
         return Rejection(code, message)
 
     def add_trajectory(self, trajectory: TrajectoryRows) -> TrajectoryOutcome:
         """
         Take a decoded desired_trajectory message; return its outcome.
 
-        See ``trajectory.process_trajectory`` for the rules.
+        See ``trajectory.compute_trajectory`` for the rules.
         """
         start = time.perf_counter_ns()
         if len(trajectory):
             times = trajectory.time_from_start_ns + trajectory.stamp_ns
-            self.observe_trajectory(int(times[0]), int(times[1 if len(times) > 1 else 0]),
-                                    int(times[-1]))
-        return self.process_trajectory(trajectory, start)
-
-    def observe_trajectory(self, first_ns: int, second_ns: int, last_ns: int) -> None:
-        """Count the desired_trajectory messages missing before one (its point times)."""
-        missing = self._gaps[DESIRED_TRAJECTORY].observe_times((first_ns, second_ns, last_ns))
-        if missing:
-            self.counters.count(self.counters.messages_missing, DESIRED_TRAJECTORY, missing)
-
-    def process_trajectory(self, trajectory: TrajectoryRows, start_ns: int
-                           ) -> TrajectoryOutcome:
-        """``add_trajectory`` after ``observe_trajectory``; ``start_ns`` times it."""
-        outcome = process_trajectory(self._model, self._config, self.counters,
-                                     self.wrenches, trajectory)
+            self.lane_hooks.observe_trajectory(
+                int(times[0]), int(times[1 if len(times) > 1 else 0]), int(times[-1]))
+        outcome = compute_trajectory(self._model, self._config, self._counters,
+                                     self._wrenches, trajectory)
         if outcome.published:
-            self._trajectory_times.add(time.perf_counter_ns() - start_ns)
+            self.lane_hooks.accepted_points(len(outcome.published), start)
         return outcome
 
-    def accept_points(self, count: int, start_ns: int,
-                      geometry: Tuple[Sequence[float], float]) -> None:
-        """
-        Count a desired_trajectory of ``count`` points that every rule accepted.
-
-        What ``process_trajectory`` counts for it, for a message the fast lane computed;
-        ``geometry`` is its last point's (margins, cond).
-        """
-        counters = self.counters
-        counters.note_geometry(*geometry)
-        counters.computed += count
-        counters.trajectories_computed += 1
-        self._trajectory_times.add(time.perf_counter_ns() - start_ns)
-
-    def accept_sample(self, start_ns: int, geometry: Tuple[Sequence[float], float]) -> None:
-        """Count a three-topic sample that every rule accepted (as ``process`` does)."""
-        self.counters.note_geometry(*geometry)
-        self.counters.computed += 1
-        self._times.add(time.perf_counter_ns() - start_ns)
-
-    def reject_message(self, topic: str, code: str, text: str) -> Rejection:
+    def add_undecodable(self, topic: str, code: str, text: str) -> Rejection:
         """Count an input message that could not be decoded at all (bytes that lie)."""
         rejection = Rejection(code, f'{topic}: {text}')
-        self.count_rejection(rejection)
+        self._count_rejection(rejection)
         return rejection
 
     def count_lost(self, topic: str, count: int) -> None:
         """Count ``count`` messages of ``topic`` that the middleware reported lost."""
-        self.counters.count(self.counters.messages_lost, topic, count)
+        self._counters.count(self._counters.messages_lost, topic, count)
 
-    def count_rejection(self, rejection: Rejection) -> Rejection:
+    def _count_rejection(self, rejection: Rejection) -> Rejection:
         """Count a sample's rejection by its code and keep its text."""
-        self.counters.note_rejection(rejection.code, rejection.message)
+        self._counters.note_rejection(rejection.code, rejection.message)
         return rejection
 
     def flush(self) -> int:
@@ -240,15 +206,7 @@ class DynamicsProcessor:
             item: Any = self._checks[kind](part.values)
         except MessageError as exc:
             item = exc
-        return self.pair_checked(kind, part.stamp_ns, part.frame_id, item)
-
-    def pair_checked(self, kind: str, stamp_ns: int, frame_id: str,
-                     item: Any) -> Optional[Sample]:
-        """``pair`` of a part already checked: ``item`` its values or its MessageError."""
-        missing = self._part_gaps[kind].observe(stamp_ns)
-        if missing:
-            self.counters.count(self.counters.messages_missing, PART_TOPICS[kind], missing)
-        return self._sync.add(kind, stamp_ns, (frame_id, item))
+        return self.lane_hooks.pair_checked(kind, part.stamp_ns, part.frame_id, item)
 
     def process(self, sample: Sample) -> SampleOutcome:
         """Compute one complete sample from ``pair``, with the wrench that applies now."""
@@ -256,27 +214,26 @@ class DynamicsProcessor:
         stamp = sample.stamp_ns
         refused = self._part_rejection(sample)
         if refused is not None:
-            return SampleOutcome(stamp, rejection=self.count_rejection(refused))
-        out = compute_batch(self._model, self._config, self.counters,
-                            np.array([self._motion(sample)]), np.array([stamp]),
-                            WrenchBatch.of([self.wrenches.take(stamp)]), {},
-                            lambda i: _SAMPLE_NAMES)
+            return SampleOutcome(stamp, rejection=self._count_rejection(refused))
+        out = compute_batch(self._model, self._config, self._counters,
+                            np.array([_motion(sample)]), np.array([stamp]),
+                            WrenchBatch.of([self._wrenches.take(stamp)]), {},
+                            lambda i: SAMPLE_FIELDS)
         if out.rejections:
             first = out.rejections[0]
-            return SampleOutcome(stamp, out.computed, self.count_rejection(
+            return SampleOutcome(stamp, out.computed, self._count_rejection(
                 Rejection(first.code, first.message)), out.notices)
-        self.counters.computed += 1
-        self._times.add(time.perf_counter_ns() - start)
+        self.lane_hooks.accepted_sample(start)
         return SampleOutcome(stamp, out.computed, None, out.notices)
 
-    def wrench_at(self, stamp_ns: int) -> WrenchLookup:
+    def take_wrench(self, stamp_ns: int) -> WrenchLookup:
         """
         Return the wrench that applies to a sample completed now at ``stamp_ns``.
 
         For ``process_samples``: call it when ``pair`` returns the sample, before later
-        wrenches arrive (the rule of a live sample).
+        wrenches arrive (the rule of a live sample). It forgets the older wrenches.
         """
-        return self.wrenches.take(stamp_ns)
+        return self._wrenches.take(stamp_ns)
 
     def process_samples(self, samples: Sequence[Sample],
                         wrenches: Sequence[WrenchLookup]) -> BatchOutcome:
@@ -292,26 +249,18 @@ class DynamicsProcessor:
         for i, sample in enumerate(samples):
             rejection = self._part_rejection(sample)
             if rejection is None:
-                rows.append(self._motion(sample))
+                rows.append(_motion(sample))
             else:
                 refused[i] = Rejection(rejection.code, rejection.message, i)
                 rows.append(STAND_IN_ROW)
         motions = np.array(rows, dtype=np.float64).reshape(n, len(STAND_IN_ROW))
         times = np.fromiter((s.stamp_ns for s in samples), dtype=np.int64, count=n)
-        out = compute_batch(self._model, self._config, self.counters, motions, times,
-                            WrenchBatch.of(wrenches), refused, lambda i: _SAMPLE_NAMES)
+        out = compute_batch(self._model, self._config, self._counters, motions, times,
+                            WrenchBatch.of(wrenches), refused, lambda i: SAMPLE_FIELDS)
         for rejection in out.rejections:
-            self.count_rejection(rejection)
-        self.counters.computed += int(out.good.sum())
+            self._count_rejection(rejection)
+        self._counters.computed += int(out.good.sum())
         return out
-
-    @staticmethod
-    def _motion(sample: Sample) -> Tuple[float, ...]:
-        return sample.pose[1] + sample.twist[1] + sample.accel[1]
-
-    def motion(self, sample: Sample) -> Optional[Tuple[float, ...]]:
-        """Return the 19 checked numbers of a complete sample, None if a part is bad."""
-        return None if self._part_rejection(sample) is not None else self._motion(sample)
 
     def _part_rejection(self, sample: Sample) -> Optional[Rejection]:
         """Return why a complete sample's parts cannot be used (bad value, frame), if so."""
@@ -323,3 +272,89 @@ class DynamicsProcessor:
             if frame_id != base:
                 return frame_error(PART_TOPICS[kind], frame_id, base)
         return None
+
+
+def _motion(sample: Sample) -> Tuple[float, ...]:
+    """Return the 19 checked numbers of a complete sample whose parts are good."""
+    return sample.pose[1] + sample.twist[1] + sample.accel[1]
+
+
+class LaneHooks:
+    """
+    The engine's steps that the fast lane takes too: its one way into the engine.
+
+    Internal: ``BytesProcessor`` calls these for a message the lane decoded or computed,
+    and the engine calls them itself on the Python path, so pairing, the wrench rule,
+    the missing-message count and the counting of accepted samples exist once.
+    """
+
+    def __init__(self, engine: DynamicsEngine) -> None:
+        """Serve ``engine``."""
+        self._engine = engine
+
+    def pair_checked(self, kind: str, stamp_ns: int, frame_id: str,
+                     item: Any) -> Optional[Sample]:
+        """Pair a checked part: ``item`` its values or its MessageError (``pair``)."""
+        engine = self._engine
+        missing = engine._part_gaps[kind].observe(stamp_ns)
+        if missing:
+            engine._counters.count(engine._counters.messages_missing, PART_TOPICS[kind],
+                                   missing)
+        return engine._sync.add(kind, stamp_ns, (frame_id, item))
+
+    def store_checked_wrench(self, stamp_ns: int, frame_id: str,
+                             values: Tuple[float, ...]) -> Optional[Rejection]:
+        """Store a wrench of finite values: a rejection (not a known frame) or None."""
+        engine = self._engine
+        cfg = engine._config
+        if frame_id == cfg.base_frame:
+            frame = WrenchFrame.BASE
+        elif frame_id == cfg.platform_frame:
+            frame = WrenchFrame.PLATFORM
+        else:
+            return engine._reject_wrench('unknown_frame_id', (
+                f'{EXTERNAL_WRENCH}.header.frame_id = {frame_id!r}: expected the base '
+                f'frame {cfg.base_frame!r} or the platform frame {cfg.platform_frame!r}'))
+        engine._wrenches.add(stamp_ns, _new(AppliedWrench, (frame, values[0:3], values[3:6])))
+        return None
+
+    def observe_trajectory(self, first_ns: int, second_ns: int, last_ns: int) -> None:
+        """Count the desired_trajectory messages missing before one (its point times)."""
+        engine = self._engine
+        missing = engine._gaps[DESIRED_TRAJECTORY].observe_times((first_ns, second_ns,
+                                                                  last_ns))
+        if missing:
+            engine._counters.count(engine._counters.messages_missing, DESIRED_TRAJECTORY,
+                                   missing)
+
+    def uniform_load(self, first_ns: int, last_ns: int) -> Optional[Load]:
+        """Return the one load of every stamp in [first_ns, last_ns], if one applies."""
+        return self._engine._wrenches.take_uniform(first_ns, last_ns)
+
+    def sample_motion(self, sample: Sample) -> Optional[Tuple[float, ...]]:
+        """Return the 19 checked numbers of a complete sample, None if a part is bad."""
+        return None if self._engine._part_rejection(sample) is not None else _motion(sample)
+
+    def accepted_points(self, count: int, start_ns: int,
+                        geometry: Optional[Geometry] = None) -> None:
+        """Count a published desired_trajectory of ``count`` points started at ``start_ns``."""
+        counters = self._engine._counters
+        if geometry is not None:  # the lane's: its last point's (margins, cond)
+            counters.note_geometry(*geometry)
+            counters.lane_computed += 1
+        counters.computed += count
+        counters.trajectories_computed += 1
+        self._engine._trajectory_times.add(time.perf_counter_ns() - start_ns)
+
+    def accepted_sample(self, start_ns: int, geometry: Optional[Geometry] = None) -> None:
+        """Count an accepted three-topic sample whose computation started at ``start_ns``."""
+        counters = self._engine._counters
+        if geometry is not None:  # the lane's
+            counters.note_geometry(*geometry)
+            counters.lane_computed += 1
+        counters.computed += 1
+        self._engine._times.add(time.perf_counter_ns() - start_ns)
+
+    def decoded(self) -> None:
+        """Count an input message that the lane decoded and checked."""
+        self._engine._counters.lane_decoded += 1

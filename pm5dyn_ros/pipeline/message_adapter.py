@@ -12,12 +12,12 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 """
-The processor for message objects (rclpy's or rosbags' classes), for library users.
+The adapter for message objects (rclpy's or rosbags' classes), for library users.
 
-``MessageProcessor`` wraps a ``DynamicsProcessor``: it reads each input message with
+``MessageAdapter`` wraps a ``DynamicsEngine``: it reads each input message with
 ``codec.objects``, and builds the output messages of every accepted sample with
 ``codec.builders.OutputBuilder``. The rules, counters and results are the
-``DynamicsProcessor``'s own; the rclpy node does not use this class (it decodes and
+``DynamicsEngine``'s own; the rclpy node does not use this class (it decodes and
 encodes bytes), but publishes the same messages.
 """
 
@@ -34,7 +34,7 @@ from pm5dyn_ros.core import Model
 from pm5dyn_ros.pipeline.compute import SampleOutcome
 from pm5dyn_ros.pipeline.config import PipelineConfig
 from pm5dyn_ros.pipeline.counters import Counters
-from pm5dyn_ros.pipeline.processor import DynamicsProcessor
+from pm5dyn_ros.pipeline.engine import DynamicsEngine
 from pm5dyn_ros.pipeline.rules import Rejection
 from pm5dyn_ros.pipeline.trajectory import TrajectoryOutcome
 
@@ -53,60 +53,56 @@ class TrajectoryMessageOutcome(TrajectoryOutcome):
     outputs: Optional[TrajectoryMessages] = None
 
 
-class MessageProcessor:
+class MessageAdapter:
     """Input messages in, output messages (or a named rejection) out."""
 
     def __init__(self, model: Model, config: PipelineConfig = PipelineConfig(),
                  types: Optional[MessageTypes] = None) -> None:
-        """Create the processor; ``types`` defaults to the rosbags Jazzy classes."""
+        """Create the adapter; ``types`` defaults to the rosbags Jazzy classes."""
         self.types = types if types is not None else MessageTypes.from_rosbags()
-        self.processor = DynamicsProcessor(model, config)
+        self.engine = DynamicsEngine(model, config)
 
     @property
     def model(self) -> Model:
         """Return the model in use."""
-        return self.processor.model
-
-    def set_model(self, model: Model) -> None:
-        """Use ``model`` from now on."""
-        self.processor.set_model(model)
+        return self.engine.model
 
     @property
     def config(self) -> PipelineConfig:
         """Return the node parameters in use."""
-        return self.processor.config
+        return self.engine.config
 
-    def set_config(self, config: PipelineConfig) -> None:
-        """Use ``config`` from now on (see ``DynamicsProcessor.set_config``)."""
-        self.processor.set_config(config)
+    def reconfigure(self, model: Model, config: PipelineConfig) -> None:
+        """Use ``model`` and ``config`` from now on (``DynamicsEngine.reconfigure``)."""
+        self.engine.reconfigure(model, config)
 
     def stats(self) -> Counters:
         """Return a snapshot of the counters."""
-        return self.processor.stats()
+        return self.engine.stats()
 
     def flush(self) -> int:
         """Drop the pending incomplete samples; return how many."""
-        return self.processor.flush()
+        return self.engine.flush()
 
     def add_pose(self, msg: Any) -> Optional[SampleMessageOutcome]:
         """Take a PoseStamped; return the outcome of the sample it completes, if any."""
-        return self._messages(self.processor.add_pose(objects.pose_values(msg)))
+        return self._messages(self.engine.add_pose(objects.pose_values(msg)))
 
     def add_twist(self, msg: Any) -> Optional[SampleMessageOutcome]:
         """Take a TwistStamped; return the outcome of the sample it completes, if any."""
-        return self._messages(self.processor.add_twist(objects.twist_values(msg)))
+        return self._messages(self.engine.add_twist(objects.twist_values(msg)))
 
     def add_accel(self, msg: Any) -> Optional[SampleMessageOutcome]:
         """Take an AccelStamped; return the outcome of the sample it completes, if any."""
-        return self._messages(self.processor.add_accel(objects.accel_values(msg)))
+        return self._messages(self.engine.add_accel(objects.accel_values(msg)))
 
     def add_wrench(self, msg: Any) -> Optional[Rejection]:
         """Take a WrenchStamped; return a rejection (bad number or frame) or None."""
-        return self.processor.add_wrench(objects.wrench_values(msg))
+        return self.engine.add_wrench(objects.wrench_values(msg))
 
     def add_trajectory(self, msg: Any) -> TrajectoryMessageOutcome:
         """Take a MultiDOFJointTrajectory; return its outcome with the output messages."""
-        out = self.processor.add_trajectory(
+        out = self.engine.add_trajectory(
             objects.trajectory_rows(msg, self.config.platform_joint))
         outputs = None
         if out.published:

@@ -12,34 +12,39 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 """
-The node's path from serialized input bytes to serialized output bytes, without rclpy.
+The node's processor: serialized input bytes in, serialized output bytes out, no rclpy.
 
-``WireProcessor.handle(topic, data)`` decodes one input message (``codec.cdr``), feeds it
-to the ``DynamicsProcessor`` and returns the output messages to publish as
+``BytesProcessor.handle(topic, data)`` decodes one input message (``codec.cdr``), feeds it
+to its ``DynamicsEngine`` (the rules) and returns the output messages to publish as
 (topic, bytes) pairs, encoded by ``cdr.OutputEncoder``: the bytes rclpy would have
 produced from the same message objects. Undecodable bytes, rejections and warnings go to
 the ``log`` callback (level, text) and the counters. The rclpy node publishes what comes
-out; the replay writes it to a bag; the benchmarks time it.
+out; the benchmarks time it; the replay uses its batch form (``pair``, ``store_wrench``,
+``take_wrench``, ``process_samples``, ``add_trajectory``).
 
-A desired_trajectory message and a completed three-topic sample first try the fast lane
-(``lane``): when every rule passes it gives the same bytes in one C call, and the
-processor counts the result; otherwise the Python path below runs on the same input.
+A desired_trajectory message, each part of a three-topic sample and a completed sample
+first try the fast lane (``lane``): when every rule passes it gives the same bytes in one
+C call, and the engine counts the result through ``engine.LaneHooks``; otherwise the
+Python path runs on the same input.
 """
 
 from __future__ import annotations
 
 import time
-from typing import Any, Callable, Dict, List, Optional, Tuple
+from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
 
-from pm5dyn_ros.codec import cdr, topics
+from pm5dyn_ros.codec import cdr
 from pm5dyn_ros.codec.stamps import NS_PER_S, seconds_to_ns
 from pm5dyn_ros.core import Model
-from pm5dyn_ros.pipeline.compute import SampleOutcome
+from pm5dyn_ros.pipeline import topics
+from pm5dyn_ros.pipeline.compute import BatchOutcome, SampleOutcome
 from pm5dyn_ros.pipeline.config import PipelineConfig
+from pm5dyn_ros.pipeline.counters import Counters
+from pm5dyn_ros.pipeline.engine import DynamicsEngine
 from pm5dyn_ros.pipeline.lane import make_lane
 from pm5dyn_ros.pipeline.pairing import ACCEL, POSE, Sample, TWIST
-from pm5dyn_ros.pipeline.processor import DynamicsProcessor
 from pm5dyn_ros.pipeline.trajectory import TrajectoryOutcome
+from pm5dyn_ros.pipeline.wrench import WrenchLookup
 
 #: ``log`` levels.
 WARN, ERROR = 1, 2
@@ -55,7 +60,7 @@ _COUNTS = {POSE: 7, TWIST: 6, ACCEL: 6}
 _new = tuple.__new__  # a NamedTuple of a tuple, without its __new__'s argument parsing
 
 
-class WireProcessor:
+class BytesProcessor:
     """Serialized input messages in, serialized output messages out."""
 
     def __init__(self, model: Model, config: PipelineConfig = PipelineConfig(),
@@ -65,7 +70,8 @@ class WireProcessor:
 
         ``fast`` uses the fast lane when it is built (False: the Python path only).
         """
-        self.processor = DynamicsProcessor(model, config)
+        self._engine = DynamicsEngine(model, config)
+        self._hooks = self._engine.lane_hooks
         self._log = log if log is not None else (lambda level, text: None)
         self._fast = fast
         self._configure_outputs(model, config)
@@ -84,6 +90,18 @@ class WireProcessor:
                                if config.publish_joint_trajectory else -1)
         self._lane: Any = make_lane(model, config, self._encoder) if self._fast else None
 
+    # ------------------------------------------------------------------ the narrow API
+
+    @property
+    def model(self) -> Model:
+        """Return the model in use."""
+        return self._engine.model
+
+    @property
+    def config(self) -> PipelineConfig:
+        """Return the node parameters in use."""
+        return self._engine.config
+
     @property
     def fast(self) -> bool:
         """Return True when the fast lane is in use."""
@@ -91,20 +109,26 @@ class WireProcessor:
 
     def reconfigure(self, model: Model, config: PipelineConfig) -> None:
         """Use a new (validated) model and config from the next message on."""
-        self.processor.set_model(model)
-        self.processor.set_config(config)
+        self._engine.reconfigure(model, config)
         self._configure_outputs(model, config)
+
+    def stats(self) -> Counters:
+        """Return a snapshot of every counter (``DynamicsEngine.stats``)."""
+        return self._engine.stats()
 
     def handle(self, topic: str, data: bytes) -> Messages:
         """Take the bytes of one input message on ``topic``; return the messages to publish."""
         return self._handlers[topic](data)
 
-    # ------------------------------------------------------------------ inputs
+    def count_lost(self, topic: str, count: int) -> None:
+        """Count ``count`` messages of ``topic`` that the middleware reported lost."""
+        self._engine.count_lost(topic, count)
 
-    def _undecodable(self, topic: str, exc: cdr.CdrError) -> Messages:
-        rejection = self.processor.reject_message(topic, exc.code, str(exc))
-        self._log(ERROR, f'input ignored: {rejection.message}')
-        return _NONE
+    def flush(self) -> int:
+        """Drop the pending incomplete samples (end of a bag); return how many."""
+        return self._engine.flush()
+
+    # ------------------------------------------------------------------ the batch form
 
     def pair(self, kind: str, data: bytes) -> Optional[Sample]:
         """
@@ -116,37 +140,67 @@ class WireProcessor:
         if lane is not None:
             part = lane.part(data, _COUNTS[kind])
             if part is not None:
-                self.processor.counters.lane_decoded += 1
-                return self.processor.pair_checked(kind, *part)
+                self._hooks.decoded()
+                return self._hooks.pair_checked(kind, *part)
         try:
             decoded = _DECODERS[kind](data)
         except cdr.CdrError as exc:
             self._undecodable(_TOPICS[kind], exc)
             return None
-        return self.processor.pair(kind, decoded)
+        return self._engine.pair(kind, decoded)
 
-    def add_wrench(self, data: bytes) -> Optional[cdr.StampedValues]:
-        """Take the bytes of an external wrench; return it if accepted (else it is logged)."""
+    def store_wrench(self, data: bytes) -> Optional[cdr.StampedValues]:
+        """Take the bytes of an external wrench; return it if stored (else it is logged)."""
         lane = self._lane
         part = None if lane is None else lane.part(data, 6)
         if part is not None:
+            self._hooks.decoded()
             wrench = _new(cdr.StampedValues, part)
-            self.processor.counters.lane_decoded += 1
-            rejection = self.processor.add_checked_wrench(*part)
+            rejection = self._hooks.store_checked_wrench(*part)
         else:
             try:
                 wrench = cdr.decode_wrench_stamped(data)
             except cdr.CdrError as exc:
                 self._undecodable(topics.EXTERNAL_WRENCH, exc)
                 return None
-            rejection = self.processor.add_wrench(wrench)
+            rejection = self._engine.add_wrench(wrench)
         if rejection is not None:
             self._log(ERROR, f'external wrench ignored: {rejection.message}')
             return None
         return wrench
 
+    def take_wrench(self, stamp_ns: int) -> WrenchLookup:
+        """Return the wrench for a sample ``pair`` completed (``DynamicsEngine.take_wrench``)."""
+        return self._engine.take_wrench(stamp_ns)
+
+    def process_samples(self, samples: Sequence[Sample],
+                        wrenches: Sequence[WrenchLookup]) -> BatchOutcome:
+        """Compute N samples from ``pair`` in one call (``DynamicsEngine.process_samples``)."""
+        return self._engine.process_samples(samples, wrenches)
+
+    def add_trajectory(self, data: bytes) -> Tuple[Optional[TrajectoryOutcome], Messages]:
+        """
+        Take the bytes of a desired_trajectory by the Python path; return what became of it.
+
+        (outcome, messages to publish); the outcome is None when the bytes could not be
+        decoded (logged and counted). For the replay, which records every outcome.
+        """
+        try:
+            rows = self._decode_trajectory(data)
+        except cdr.CdrError as exc:
+            return None, self._undecodable(topics.DESIRED_TRAJECTORY, exc)
+        outcome = self._engine.add_trajectory(rows)
+        return outcome, self._trajectory_messages(outcome)
+
+    # ------------------------------------------------------------------ inputs
+
+    def _undecodable(self, topic: str, exc: cdr.CdrError) -> Messages:
+        rejection = self._engine.add_undecodable(topic, exc.code, str(exc))
+        self._log(ERROR, f'input ignored: {rejection.message}')
+        return _NONE
+
     def _wrench(self, data: bytes) -> Messages:
-        self.add_wrench(data)
+        self.store_wrench(data)
         return _NONE
 
     def _trajectory(self, data: bytes) -> Messages:
@@ -156,26 +210,19 @@ class WireProcessor:
             decoded = lane.decode(data)
             if decoded is not None:
                 count, first, second, last = decoded
-                proc = self.processor
-                proc.counters.lane_decoded += 1
-                proc.observe_trajectory(first, second, last)
-                load = proc.wrenches.take_uniform(first, last)
+                hooks = self._hooks
+                hooks.decoded()
+                load = hooks.uniform_load(first, last)
                 out = None if load is None else lane.points(*load)
                 if out is not None:
-                    proc.accept_points(count, start, out[2])
-                    proc.counters.lane_computed += 1
+                    hooks.observe_trajectory(first, second, last)
+                    hooks.accepted_points(count, start, out[2])
                     return [(topics.JOINT_TRAJECTORY, out[0]),
                             (topics.CONSTRAINT_TORQUE_TRAJECTORY, out[1])]
-                return self.trajectory_messages(proc.process_trajectory(
-                    self._decode_trajectory(data), start))
-        try:
-            rows = self._decode_trajectory(data)
-        except cdr.CdrError as exc:
-            return self._undecodable(topics.DESIRED_TRAJECTORY, exc)
-        return self.trajectory_messages(self.processor.add_trajectory(rows))
+        return self.add_trajectory(data)[1]  # the Python path: every rule, every text
 
     def _decode_trajectory(self, data: bytes) -> cdr.TrajectoryRows:
-        return cdr.decode_multidof_trajectory(data, self.processor.config.platform_joint)
+        return cdr.decode_multidof_trajectory(data, self._engine.config.platform_joint)
 
     def _complete(self, sample: Optional[Sample]) -> Messages:
         """Compute a sample that a part completed (the fast lane first)."""
@@ -184,29 +231,26 @@ class WireProcessor:
         lane = self._lane
         if lane is not None:
             start = time.perf_counter_ns()
-            proc = self.processor
-            motion = proc.motion(sample)
+            hooks = self._hooks
+            motion = hooks.sample_motion(sample)
             stamp = sample.stamp_ns
-            load = None if motion is None else proc.wrenches.take_uniform(stamp, stamp)
+            load = None if motion is None else hooks.uniform_load(stamp, stamp)
             out = None if load is None else lane.sample(stamp, self._sample_tfs_ns, motion,
                                                         load)
             if out is not None:
-                proc.accept_sample(start, out[5])
-                proc.counters.lane_computed += 1
+                hooks.accepted_sample(start, out[5])
                 messages = [(topics.FORCES, out[0]), (topics.JOINT_STATE, out[1]),
                             (topics.CONSTRAINT_TORQUE, out[2]),
                             (topics.CONSTRAINT_TORQUE_SCALAR, out[3])]
                 if out[4] is not None:
                     messages.append((topics.JOINT_TRAJECTORY, out[4]))
                 return messages
-        return self._sample(self.processor.process(sample))
+        return self._sample(self._engine.process(sample))
 
     # ------------------------------------------------------------------ outputs
 
-    def _sample(self, outcome: Optional[SampleOutcome]) -> Messages:
+    def _sample(self, outcome: SampleOutcome) -> Messages:
         """Return the four (five) messages of a computed three-topic sample."""
-        if outcome is None:
-            return _NONE
         for notice in outcome.notices:
             self._log(WARN, notice.message)
         if outcome.rejection is not None:
@@ -220,14 +264,14 @@ class WireProcessor:
                (topics.JOINT_STATE, enc.joint_state(stamp, l, ld, f)),
                (topics.CONSTRAINT_TORQUE, enc.constraint_torque(stamp, row[10:13])),
                (topics.CONSTRAINT_TORQUE_SCALAR, enc.constraint_torque_scalar(row[36]))]
-        cfg = self.processor.config
+        cfg = self._engine.config
         if cfg.publish_joint_trajectory:
             sec, nanosec = divmod(seconds_to_ns(cfg.trajectory_time_from_start), NS_PER_S)
             out.append((topics.JOINT_TRAJECTORY, enc.joint_trajectory(
                 stamp, [sec], [nanosec], [l], [ld], [row[26:31]], [f])))
         return out
 
-    def trajectory_messages(self, outcome: TrajectoryOutcome) -> Messages:
+    def _trajectory_messages(self, outcome: TrajectoryOutcome) -> Messages:
         """Return the two messages of a desired_trajectory outcome (none if withheld)."""
         for notice in outcome.notices:
             self._log(WARN, notice.message)
