@@ -36,7 +36,7 @@ from typing import Callable, List, Sequence
 import numpy as np
 from pm5dyn_ros import paper
 from pm5dyn_ros.codec.builders import task_messages, task_trajectory_message, wrench_message
-from pm5dyn_ros.codec.message_classes import MessageTypes
+from pm5dyn_ros.codec.message_types import MessageTypes
 from pm5dyn_ros.core import default_model, kernel
 from pm5dyn_ros.offline.bagio import jazzy_typestore
 from pm5dyn_ros.pipeline import MessageAdapter, PipelineConfig, topics

@@ -28,7 +28,7 @@ from typing import Any, List, Sequence
 
 from hypothesis import given, HealthCheck, settings, strategies as st
 import numpy as np
-from pm5dyn_ros.codec import cdr, cdr_decode
+from pm5dyn_ros.codec import cdr, decode as cdr_decoding
 from pm5dyn_ros.codec.cdr import (
     CdrError, decode_accel_stamped, decode_multidof_trajectory, decode_pose_stamped,
     decode_twist_stamped, decode_wrench_stamped, encode_accel_stamped,
@@ -257,7 +257,7 @@ def test_multidof_every_alignment(joint_names: List[str]) -> None:
     """Frame ids of every length mod 8, point counts around the per-point/bulk switch."""
     rng = np.random.default_rng(len(joint_names))
     joints = len(joint_names)
-    for n in (1, 2, cdr_decode.BULK_AFTER + 1, cdr_decode.BULK_AFTER + 2, 60):
+    for n in (1, 2, cdr_decoding.BULK_AFTER + 1, cdr_decoding.BULK_AFTER + 2, 60):
         values = rng.normal(size=(n, joints, 19))
         for length in range(8):
             raw = serialize(multidof_message(-n, 'f' * length, joint_names, values,
@@ -448,7 +448,7 @@ def _package_builder(joint_names: Sequence[str], base: str, constraint: str) -> 
     """Return the package's OutputBuilder over rosbags' classes (its module moves)."""
     try:
         from pm5dyn_ros.codec.builders import OutputBuilder
-        from pm5dyn_ros.codec.message_classes import MessageTypes
+        from pm5dyn_ros.codec.message_types import MessageTypes
     except ImportError:
         try:
             from pm5dyn_ros.messages import MessageTypes, OutputBuilder
@@ -656,7 +656,7 @@ def test_mutated_messages_raise_only_cdr_errors(case: int, data: Any) -> None:
 def test_big_endian_without_rosbags(monkeypatch: Any) -> None:
     raw = serialize(stamped_message('twist', 5, 'base', range(6)),
                     'geometry_msgs/msg/TwistStamped', little_endian=False)
-    monkeypatch.setattr(cdr_decode, '_TYPESTORE', [])
+    monkeypatch.setattr(cdr_decoding, '_TYPESTORE', [])
     monkeypatch.setitem(sys.modules, 'rosbags.typesys', None)
     with pytest.raises(CdrError) as info:
         decode_twist_stamped(raw)

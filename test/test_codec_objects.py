@@ -19,7 +19,7 @@ import numpy as np
 from pm5dyn_ros.codec.builders import (
     diagnostic_array, header, motion_messages, OutputBuilder, wrench_message,
 )
-from pm5dyn_ros.codec.message_classes import MessageTypes
+from pm5dyn_ros.codec.message_types import MessageTypes
 from pm5dyn_ros.codec.objects import accel_values, pose_values, twist_values, wrench_values
 from pm5dyn_ros.codec.stamps import ns_to_sec_nanosec, stamp_to_ns
 from pm5dyn_ros.core import default_model, inverse_dynamics

@@ -29,7 +29,7 @@ from pm5dyn_ros.codec import cdr  # noqa: E402
 from pm5dyn_ros.codec.builders import (  # noqa: E402
     OutputBuilder, task_messages, task_trajectory_message, wrench_message,
 )
-from pm5dyn_ros.codec.message_classes import MessageTypes  # noqa: E402
+from pm5dyn_ros.codec.message_types import MessageTypes  # noqa: E402
 from pm5dyn_ros.codec.objects import trajectory_rows  # noqa: E402
 from pm5dyn_ros.core import default_model, inverse_dynamics_batch  # noqa: E402
 

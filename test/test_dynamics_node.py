@@ -30,7 +30,7 @@ from pm5dyn_ros import paper  # noqa: E402, I100
 from pm5dyn_ros.codec.builders import (  # noqa: E402
     task_messages, task_trajectory_message, wrench_message,
 )
-from pm5dyn_ros.codec.message_classes import MessageTypes  # noqa: E402
+from pm5dyn_ros.codec.message_types import MessageTypes  # noqa: E402
 from pm5dyn_ros.codec.stamps import stamp_to_ns  # noqa: E402
 from pm5dyn_ros.core import default_model, inverse_dynamics_batch, WrenchFrame  # noqa: E402
 from pm5dyn_ros.node.dynamics_node import DynamicsNode  # noqa: E402

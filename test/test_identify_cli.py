@@ -29,7 +29,7 @@ from typing import Tuple
 import numpy as np
 from offline_helpers import check, run_module
 from pm5dyn_ros.codec import builders
-from pm5dyn_ros.codec.message_classes import MessageTypes
+from pm5dyn_ros.codec.message_types import MessageTypes
 from pm5dyn_ros.core import (
     inverse_dynamics_batch, Model, model_from_parameters, model_from_yaml, model_parameters,
 )

@@ -72,7 +72,7 @@ def _declared(tags: tuple) -> set:
 def test_every_runtime_import_is_an_exec_depend() -> None:
     """Imports of the package and launch files are exec_depends, and vice versa."""
     # MessageTypes.from_ros() imports the message packages by name (importlib).
-    from pm5dyn_ros.codec.message_classes import TYPE_PATHS as _TYPE_PATHS
+    from pm5dyn_ros.codec.message_types import TYPE_PATHS as _TYPE_PATHS
     modules = (_imports('pm5dyn_ros') | _imports('launch')
                | {path.split('/')[0] for path in _TYPE_PATHS.values()})
     unknown = modules - set(ROSDEP)

@@ -25,7 +25,7 @@ from pm5dyn_ros import paper
 from pm5dyn_ros.codec.builders import (
     diagnostic_array, motion_messages, task_messages, wrench_message,
 )
-from pm5dyn_ros.codec.message_classes import MessageTypes
+from pm5dyn_ros.codec.message_types import MessageTypes
 from pm5dyn_ros.codec.stamps import stamp_to_ns
 from pm5dyn_ros.core import (
     default_model, inverse_dynamics, inverse_dynamics_batch, model_from_parameters, ModelError,

@@ -21,7 +21,7 @@ Jazzy messages (rosbags typestore) into ``MessageAdapter``, in any order.
 from hypothesis import given, settings, strategies as st
 import numpy as np
 from pm5dyn_ros.codec.builders import motion_messages, wrench_message
-from pm5dyn_ros.codec.message_classes import MessageTypes
+from pm5dyn_ros.codec.message_types import MessageTypes
 from pm5dyn_ros.core import default_model, inverse_dynamics
 from pm5dyn_ros.pipeline import MessageAdapter, PipelineConfig
 

@@ -26,7 +26,7 @@ import math
 import numpy as np
 from pm5dyn_ros import paper
 from pm5dyn_ros.codec.builders import OutputBuilder, task_trajectory_message, wrench_message
-from pm5dyn_ros.codec.message_classes import MessageTypes
+from pm5dyn_ros.codec.message_types import MessageTypes
 from pm5dyn_ros.codec.objects import trajectory_rows
 from pm5dyn_ros.codec.stamps import stamp_to_ns
 from pm5dyn_ros.core import default_model, inverse_dynamics, WrenchFrame

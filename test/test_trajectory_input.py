@@ -26,7 +26,7 @@ from pm5dyn_ros import paper
 from pm5dyn_ros.codec.builders import (
     task_messages, task_trajectory_message, trajectory_message, wrench_message,
 )
-from pm5dyn_ros.codec.message_classes import MessageTypes
+from pm5dyn_ros.codec.message_types import MessageTypes
 from pm5dyn_ros.codec.objects import trajectory_rows
 from pm5dyn_ros.codec.stamps import stamp_to_ns
 from pm5dyn_ros.codec.values import ACCELERATION, OMEGA, OMEGA_DOT, ORIENTATION, POSITION

@@ -19,9 +19,12 @@ records) use this instead of building message objects: decoding a stamped input 
 about a microsecond, a trajectory of N points one numpy record view, and the outputs
 are written from precomputed templates. No rclpy; rosbags only for big-endian input.
 
-Wire format: XCDR1 as ROS 2 uses it (details in ``cdr_layout``); the decoders' layouts
-are in ``cdr_decode`` (their result types in ``cdr_results``), the encoders' in
-``cdr_encode`` and ``cdr_output``. This module is the public API:
+The codec is cut by what it holds: the wire format (``cdr_format``: XCDR1 as ROS 2 uses
+it, the checking ``Reader``, ``Template`` and ``Pattern``), decoding (``decode``, which
+``decode_rows`` assembles into ``values.TrajectoryRows``), the pieces both encoders use
+(``encode``), encoding the inputs (``encode_inputs``, for bags and tests) and the outputs
+(``encode_outputs``); ``message_types`` holds the message classes of the object builders.
+This module is the public API of the bytes:
 
 * ``CdrError`` (``msgtype``, ``offset``, ``reason``, ``code``: ``truncated_message`` or
   ``malformed_message``), the only exception a decoder raises;
@@ -36,17 +39,17 @@ are in ``cdr_decode`` (their result types in ``cdr_results``), the encoders' in
   (the input messages, for the trajectory publisher, bag writers and tests).
 """
 
-from pm5dyn_ros.codec.cdr_decode import (
+from pm5dyn_ros.codec.cdr_format import (
+    CDR_LE_HEADER, CdrError, MALFORMED, split_ns, TRUNCATED)
+from pm5dyn_ros.codec.decode import (
     ACCEL_STAMPED, decode_accel_stamped, decode_multidof_trajectory, decode_pose_stamped,
     decode_twist_stamped, decode_wrench_stamped, MULTIDOF_TRAJECTORY, POSE_STAMPED,
     TWIST_STAMPED, WRENCH_STAMPED)
-from pm5dyn_ros.codec.cdr_encode import (
+from pm5dyn_ros.codec.decode_rows import ROW_COLUMNS
+from pm5dyn_ros.codec.encode_inputs import (
     encode_accel_stamped, encode_multidof_trajectory, encode_pose_stamped,
     encode_twist_stamped, encode_wrench_stamped, MultiDofEncoder)
-from pm5dyn_ros.codec.cdr_layout import (
-    CDR_LE_HEADER, CdrError, MALFORMED, split_ns, TRUNCATED)
-from pm5dyn_ros.codec.cdr_output import OutputEncoder
-from pm5dyn_ros.codec.cdr_results import ROW_COLUMNS
+from pm5dyn_ros.codec.encode_outputs import OutputEncoder
 from pm5dyn_ros.codec.values import StampedValues, TrajectoryRows
 
 __all__ = [

@@ -50,7 +50,7 @@ class StampedValues(NamedTuple):
     values: Tuple[float, ...]
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(slots=True, eq=False)
 class TrajectoryRows:
     """
     A decoded MultiDOFJointTrajectory, reduced to the platform joint (``joint_index``).

@@ -24,9 +24,7 @@ from the compiled kernel when it is built (``kernel.backend()``), else numpy.
 from pm5dyn_ros.core.build import (
     default_model, model_from_parameters, model_from_yaml, model_parameters,
 )
-from pm5dyn_ros.core.dynamics import (
-    DynamicsResult, inverse_dynamics, inverse_dynamics_batch, Status, WrenchFrame,
-)
+from pm5dyn_ros.core.dynamics import inverse_dynamics, inverse_dynamics_batch
 from pm5dyn_ros.core.errors import (
     ConstraintError, InvalidInputError, ModelError, ParameterError, Pm5dynError, SampleError,
     SingularityError, StrokeLimitError,
@@ -39,6 +37,7 @@ from pm5dyn_ros.core.forward import (
 )
 from pm5dyn_ros.core.model import Body, Model
 from pm5dyn_ros.core.parameters import MODEL_PARAMETERS, ParameterSpec
+from pm5dyn_ros.core.result import DynamicsResult, Status, WrenchFrame
 
 __all__ = [
     'actuator_mass_matrix', 'Body', 'ConstraintError', 'default_model', 'dynamics_terms',

@@ -29,13 +29,14 @@ from pathlib import Path
 from typing import Any, Dict, Mapping, Tuple, Union
 
 import numpy as np
-from pm5dyn_ros.core.dynamics import inverse_dynamics, Status
+from pm5dyn_ros.core.dynamics import inverse_dynamics
 from pm5dyn_ros.core.errors import ModelError
 from pm5dyn_ros.core.model import Body, Inertia, Model, Vec3f
 from pm5dyn_ros.core.parameters import (
     coerce, flatten_parameters, MODEL_PARAMETERS, NUM_LEGS, ParameterValue,
     ros_parameters_section,
 )
+from pm5dyn_ros.core.result import Status
 import yaml
 
 _UNIT_TOL = 1e-6

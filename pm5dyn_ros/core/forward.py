@@ -43,8 +43,9 @@ from typing import Optional, Sequence, Tuple, Union
 
 import numpy as np
 from pm5dyn_ros.core import kinematics as kin
-from pm5dyn_ros.core.dynamics import inverse_dynamics_batch, Status, status_ok, WrenchFrame
+from pm5dyn_ros.core.dynamics import inverse_dynamics_batch
 from pm5dyn_ros.core.model import Model
+from pm5dyn_ros.core.result import Status, status_ok, WrenchFrame
 
 ArrayOrFloat = Union[np.ndarray, float]
 #: Default FK tolerance on max_k |l_k(x) - l*_k| (m) and iteration limit.

@@ -60,7 +60,7 @@ INPUT_WIDTH = 22
 #: One sample's results: (name, first column, width); the ``DynamicsResult`` fields plus
 #: ``solvable`` (1.0 where the UPU constraint and chain are regular), ``finite`` (1.0
 #: where every force, torque, leg and margin output and gamma_dd are finite) and
-#: ``status`` (the ``dynamics.Status`` flags).
+#: ``status`` (the ``result.Status`` flags).
 OUTPUT_LAYOUT: Tuple[Tuple[str, int, int], ...] = (
     ('f', 0, 5), ('f_rigid', 5, 5), ('tau_c_vec', 10, 3), ('upu_moment', 13, 3),
     ('l', 16, 5), ('ld', 21, 5), ('ldd', 26, 5), ('stroke_margin', 31, 5),

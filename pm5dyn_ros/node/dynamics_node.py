@@ -32,7 +32,7 @@ import importlib
 from typing import Any, List, Optional
 
 from pm5dyn_ros.codec.builders import diagnostic_array
-from pm5dyn_ros.codec.message_classes import MessageTypes
+from pm5dyn_ros.codec.message_types import MessageTypes
 from pm5dyn_ros.core import kernel, model_from_parameters, MODEL_PARAMETERS, ModelError
 from pm5dyn_ros.core.errors import ParameterError
 from pm5dyn_ros.node.parameters import declare

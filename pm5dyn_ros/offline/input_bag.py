@@ -41,7 +41,7 @@ from typing import Callable, Optional, Sequence, Tuple
 
 import numpy as np
 from pm5dyn_ros.codec import builders
-from pm5dyn_ros.codec.message_classes import MessageTypes
+from pm5dyn_ros.codec.message_types import MessageTypes
 from pm5dyn_ros.codec.stamps import seconds_to_ns
 from pm5dyn_ros.codec.values import ACCELERATION, OMEGA, OMEGA_DOT, ORIENTATION, POSITION, VELOCITY
 from pm5dyn_ros.core import default_model, inverse_dynamics_batch, Model, Pm5dynError, Status

@@ -18,7 +18,7 @@
  * The node's fast lane: the common case of an input message, bytes to bytes in C.
  *
  * pm5dyn_ros/pipeline/lane.py builds a ``Lane`` and says what it accepts; the Python
- * path (codec.cdr, pipeline.rules, pipeline.compute, codec.cdr_output) stays the
+ * path (codec.cdr, pipeline.rules, pipeline.compute, codec.encode_outputs) stays the
  * definition. A Lane only ever answers for a message on which every rule passes: a
  * little-endian desired_trajectory in the base frame that names the platform joint,
  * every point with an entry for it, finite numbers, quaternions within the
@@ -437,7 +437,7 @@ static PyObject *lane_decode(Lane *self, PyObject *arg) {
 
 /* A stamped message of `count` float64 after its header (PoseStamped: 7, with the
  * quaternion rule; TwistStamped, AccelStamped, WrenchStamped: 6), as
- * codec.cdr_decode's stamped decoders and rules.checked_pose / checked_vectors read
+ * codec.decode's stamped decoders and rules.checked_pose / checked_vectors read
  * it: (stamp_ns, frame_id, checked values), or None. */
 static PyObject *lane_part(Lane *self, PyObject *args) {
   Py_buffer data;

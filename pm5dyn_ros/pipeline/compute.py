@@ -32,9 +32,8 @@ import numpy as np
 from pm5dyn_ros.codec.stamps import NS_PER_S
 from pm5dyn_ros.codec.values import ORIENTATION
 from pm5dyn_ros.core import DynamicsResult, kernel, Model
-from pm5dyn_ros.core.dynamics import (
-    LOAD_WIDTH, MEANINGLESS, package_row, package_rows, solve_motions,
-)
+from pm5dyn_ros.core.dynamics import LOAD_WIDTH, solve_motions
+from pm5dyn_ros.core.result import MEANINGLESS, package_row, package_rows
 from pm5dyn_ros.pipeline.config import PipelineConfig
 from pm5dyn_ros.pipeline.counters import Counters
 from pm5dyn_ros.pipeline.rules import (

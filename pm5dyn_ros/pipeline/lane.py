@@ -15,7 +15,7 @@
 The fast lane: the common case of an input message, from bytes to bytes in C.
 
 The Python path (``codec.cdr`` decodes, ``rules`` checks, ``compute`` computes and
-judges, ``codec.cdr_output`` encodes) is the definition of what the node does, and it
+judges, ``codec.encode_outputs`` encodes) is the definition of what the node does, and it
 costs about 180 Python calls per message. ``_lane.c`` runs that path for a message on
 which every rule passes, in one or two C calls:
 
@@ -51,8 +51,8 @@ from __future__ import annotations
 from types import ModuleType
 from typing import Any, Dict, Optional, Tuple
 
-from pm5dyn_ros.codec.cdr import OutputEncoder
-from pm5dyn_ros.codec.cdr_layout import Layout
+from pm5dyn_ros.codec.cdr_format import Pattern
+from pm5dyn_ros.codec.encode_outputs import OutputEncoder
 from pm5dyn_ros.core import kernel, Model
 from pm5dyn_ros.pipeline.config import PipelineConfig
 from pm5dyn_ros.pipeline.rules import BETA_LIMIT, ZERO_QUATERNION_NORM
@@ -62,7 +62,7 @@ TASK_BETA, TASK_GAMMA, TASK_GAMMA_D = 4, 15, 16
 #: What fills each output slot: slot name -> ``kernel.OUTPUT_LAYOUT`` field.
 SLOT_FIELDS = {'f': 'f', 'l': 'l', 'ld': 'ld', 'ldd': 'ldd', 'vec': 'tau_c_vec',
                'tau': 'tau_c'}
-#: The layouts in the order ``_lane.c`` takes them (its ``enum``).
+#: The output patterns in the order ``_lane.c`` takes them (its ``enum``).
 PIECES = ('forces', 'joint_state', 'constraint_torque', 'constraint_torque_scalar',
           'joint_trajectory.head', 'joint_trajectory.first', 'joint_trajectory.next',
           'constraint_trajectory.head', 'constraint_trajectory.first',
@@ -89,17 +89,17 @@ def available() -> bool:
     return _LANE is not None
 
 
-def _piece(name: str, layout: Layout) -> Piece:
-    """Return a layout as ``_lane.c`` takes it: bytes, stamp and tfs offsets, slots."""
-    slots = layout.slots
-    if name.endswith('.head') and slots['points'][0] != len(layout.data) - 4:
+def _piece(name: str, pattern: Pattern) -> Piece:
+    """Return a pattern as ``_lane.c`` takes it: bytes, stamp and tfs offsets, slots."""
+    slots = pattern.slots
+    if name.endswith('.head') and slots['points'][0] != len(pattern.data) - 4:
         raise AssertionError(f'{name}: the point count does not end the head')
     numbers = tuple((offset, kernel.COLUMN[SLOT_FIELDS[slot]], count)
                     for slot, (offset, count) in slots.items() if slot in SLOT_FIELDS)
     unknown = set(slots) - set(SLOT_FIELDS) - {'stamp', 'tfs', 'points'}
     if unknown:  # pragma: no cover - a new output field needs a column here
         raise AssertionError(f'{name}: slots {sorted(unknown)} have no result column')
-    return (layout.data, slots['stamp'][0] if 'stamp' in slots else -1,
+    return (pattern.data, slots['stamp'][0] if 'stamp' in slots else -1,
             slots['tfs'][0] if 'tfs' in slots else -1, numbers)
 
 
@@ -107,7 +107,7 @@ def make_lane(model: Model, config: PipelineConfig, encoder: OutputEncoder) -> A
     """Return the ``_lane.Lane`` of a model, a config and its outputs (None: no lane)."""
     if _LANE is None or len(encoder.joint_names) != 5:
         return None
-    layouts: Dict[str, Layout] = encoder.layouts()
+    patterns: Dict[str, Pattern] = encoder.patterns()
     c = kernel.COLUMN
     return _LANE.Lane(
         kernel.COMPILED._C_API, model.kernel_parameters,  # type: ignore[union-attr]
@@ -116,4 +116,4 @@ def make_lane(model: Model, config: PipelineConfig, encoder: OutputEncoder) -> A
          config.yaw_tolerance, config.yaw_rate_tolerance),
         (c['status'], c['gamma'], c['gamma_d'], c['stroke_margin'], c['cond'],
          TASK_BETA, TASK_GAMMA, TASK_GAMMA_D),
-        tuple(_piece(name, layouts[name]) for name in PIECES))
+        tuple(_piece(name, patterns[name]) for name in PIECES))

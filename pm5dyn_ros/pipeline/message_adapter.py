@@ -28,7 +28,7 @@ from typing import Any, Dict, Optional
 
 from pm5dyn_ros.codec import objects
 from pm5dyn_ros.codec.builders import OutputBuilder, SampleMessages, TrajectoryMessages
-from pm5dyn_ros.codec.message_classes import MessageTypes
+from pm5dyn_ros.codec.message_types import MessageTypes
 from pm5dyn_ros.codec.stamps import seconds_to_ns
 from pm5dyn_ros.core import Model
 from pm5dyn_ros.pipeline.compute import SampleOutcome

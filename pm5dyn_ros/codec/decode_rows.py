@@ -14,34 +14,23 @@
 """
 Assembly of the trajectory decoder's result (``values.TrajectoryRows``) from its pieces.
 
-``trajectory_rows`` builds the frozen dataclass without its ``__init__`` (a cost per 1 kHz
-message); ``assemble_rows`` turns what the trajectory decoder read (bytes of rows, time
+``assemble_rows`` turns what the trajectory decoder read (bytes of rows, time
 lists, entry counts) into the arrays.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from typing import Any, Dict, List, Optional, Tuple
 
 import numpy as np
-from pm5dyn_ros.codec.cdr_layout import doubles_struct, NS_PER_S
+from pm5dyn_ros.codec.cdr_format import doubles_struct
+from pm5dyn_ros.codec.stamps import NS_PER_S
 from pm5dyn_ros.codec.values import MOTION_COLUMNS as ROW_COLUMNS, TrajectoryRows
 
 NAN_ROW = (math.nan,) * ROW_COLUMNS
 #: The bytes of a row of NaN (little-endian float64).
 NAN_BYTES = doubles_struct(ROW_COLUMNS).pack(*NAN_ROW)
-
-
-_ROWS_FIELDS = tuple(f.name for f in dataclasses.fields(TrajectoryRows))
-
-
-def trajectory_rows(*values: Any) -> TrajectoryRows:
-    """Return a ``TrajectoryRows`` without the frozen dataclass's slow ``__init__``."""
-    obj = object.__new__(TrajectoryRows)
-    obj.__dict__.update(zip(_ROWS_FIELDS, values))
-    return obj
 
 
 def assemble_rows(stamp_ns: int, frame_id: str, names: Tuple[str, ...], joint: int,
@@ -75,5 +64,5 @@ def assemble_rows(stamp_ns: int, frame_id: str, names: Tuple[str, ...], joint: i
     entries.fill(len(names))
     for i, counts in odd.items():
         entries[i] = counts
-    return trajectory_rows(stamp_ns, frame_id, names, joint, rows, sec, nanosec, ns, miss,
-                           entries)
+    return TrajectoryRows(stamp_ns, frame_id, names, joint, rows, sec, nanosec, ns, miss,
+                          entries)

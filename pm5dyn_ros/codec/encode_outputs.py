@@ -18,22 +18,35 @@ The bytes equal rosbags' ``serialize_cdr`` of the message objects the package's
 ``OutputBuilder`` builds for the same numbers (frame ids, joint names, the forces
 layout: one dimension ``actuators`` of size = stride = number of joints, data_offset 0;
 the constraint-torque trajectory: one joint, empty positions / velocities /
-accelerations, effort [tau_c]). The layouts are in ``cdr_encode``'s docstring; each is
-computed once, in the constructor.
+accelerations, effort [tau_c]). Each message's pattern (``cdr_format.Pattern``: its
+constant bytes and where the numbers go) is computed once, in the constructor:
+
+* Float64MultiArray (forces): 4 dim count 1, 8 label length 10, 12 "actuators" + NUL,
+  24 size n, 28 stride n, 32 data_offset 0, 36 data count n, 40 n float64.
+* JointState: 4 stamp (int32 sec, uint32 nanosec), 12 frame_id (length, bytes, NUL),
+  name count and n names, then position, velocity, effort: count n, padding to 8, n
+  float64 each.
+* Vector3Stamped: stamp, frame_id, padding to 8, x, y, z. Float64: 4 the float64.
+* JointTrajectory: stamp, frame_id, joint_names, point count N, N points: positions,
+  velocities, accelerations, effort (count, padding to 8 when not empty, float64s),
+  time_from_start (int32 sec, uint32 nanosec).
+
+(Absolute offsets; the first 4 bytes are the header 00 01 00 00; ``n`` joints.)
 """
 
 from __future__ import annotations
 
 import struct
-from typing import Any, Dict, List, Sequence, Tuple
+from typing import Any, Callable, Dict, List, Sequence, Tuple
 
 import numpy as np
 
-from pm5dyn_ros.codec.cdr_encode import (
-    constraint_point, duration_bytes, encode_points, float_blocks, int_array, joint_point,
-    Points, scalar_int, stamp_bytes, trajectory_head, trajectory_head_template)
-from pm5dyn_ros.codec.cdr_layout import (
-    check_int_range, float64_bytes, INT32_MAX, INT32_MIN, Layout, NS_PER_S, Template, U32)
+from pm5dyn_ros.codec.cdr_format import (
+    check_int_range, float64_bytes, INT32_MAX, INT32_MIN, Pattern, Template, U32)
+from pm5dyn_ros.codec.encode import (
+    duration_bytes, encode_points, float_blocks, int_array, Points, scalar_int, stamp_bytes,
+    trajectory_head, trajectory_head_template)
+from pm5dyn_ros.codec.stamps import NS_PER_S
 
 _D1 = struct.Struct('<d').pack
 _ONE = U32.pack(1)
@@ -41,11 +54,32 @@ _JT_NAMES = ('l', 'ld', 'ldd', 'f')
 _join = b''.join
 
 
+def joint_point(joints: int) -> Callable[[int], Template]:
+    """Return the Template maker of a JointTrajectoryPoint with ``joints`` of each field."""
+    def make(start: int) -> Template:
+        t = Template(start)
+        for name in ('l', 'ld', 'ldd', 'f'):
+            t.sequence(name, joints, (joints,))
+        t.stamp('tfs')
+        return t
+    return make
+
+
+def constraint_point(start: int) -> Template:
+    """Return the Template of a constraint-torque point: three empty fields, effort [tau]."""
+    t = Template(start)
+    for _ in range(3):
+        t.u32(0)
+    t.sequence('tau', 1, (1,))
+    t.stamp('tfs')
+    return t
+
+
 class _Batch:
     """One message type as a numpy record: the template bytes and its slot fields."""
 
     def __init__(self, template: Template) -> None:
-        self.layout = template.layout()
+        self.pattern = template.pattern()
         self.dtype = template.dtype()
         self.record = np.frombuffer(bytes(template.buf), dtype=np.uint8)
         self.size = len(template.buf)
@@ -123,24 +157,24 @@ class OutputEncoder:
         self._ct = (enc, mid)
         self._ct_points = Points(constraint_point, ('tau',), start)
 
-    def layouts(self) -> Dict[str, Layout]:
+    def patterns(self) -> Dict[str, Pattern]:
         """
-        Return every output's layout, for encoders elsewhere (``pipeline.lane``).
+        Return every output's pattern, for encoders elsewhere (``pipeline.lane``).
 
         The per-sample messages by method name; each trajectory as ``<name>.head`` (up
         to and with its point count), ``<name>.first`` (point 0) and ``<name>.next``
         (each later point), ``<name>`` being ``joint_trajectory`` or
         ``constraint_trajectory``.
         """
-        out = {'forces': self._forces_batch.layout, 'joint_state': self._js_batch.layout,
-               'constraint_torque': self._vec_batch.layout,
-               'constraint_torque_scalar': self._scalar_batch.layout}
+        out = {'forces': self._forces_batch.pattern, 'joint_state': self._js_batch.pattern,
+               'constraint_torque': self._vec_batch.pattern,
+               'constraint_torque_scalar': self._scalar_batch.pattern}
         for name, joints, points in (
                 ('joint_trajectory', self.joint_names, self._jt_points),
                 ('constraint_trajectory', [self.constraint_joint], self._ct_points)):
-            out[name + '.head'] = trajectory_head_template(self.base_frame, joints).layout()
-            out[name + '.first'] = points.first_layout
-            out[name + '.next'] = points.next_layout
+            out[name + '.head'] = trajectory_head_template(self.base_frame, joints).pattern()
+            out[name + '.first'] = points.first_pattern
+            out[name + '.next'] = points.next_pattern
         return out
 
     # ------------------------------------------------------------------ one sample

@@ -12,27 +12,13 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 """
-Encoders: numbers straight to serialized (CDR, little-endian) ROS 2 messages.
+The pieces both CDR encoders write with: stamps, durations, trajectory heads and points.
 
-``OutputEncoder`` writes the node's output messages byte for byte as rosbags'
-``serialize_cdr`` writes the objects ``messages.OutputBuilder`` builds (the tests check
-every byte); the ``encode_*`` functions and ``MultiDofEncoder`` write the input messages.
-Nothing here needs rosbags or rclpy: each message is laid out once (``Template``) into
-constant pieces and the offsets of its numbers, and a call joins the pieces with the
-numbers (``struct`` / ``ndarray.tobytes``); a trajectory's points after the first have a
-fixed size and are written with one numpy record array.
-
-Layouts (absolute offsets; the first 4 bytes are the header 00 01 00 00; ``n`` joints):
-
-* Float64MultiArray (forces): 4 dim count 1, 8 label length 10, 12 "actuators" + NUL,
-  24 size n, 28 stride n, 32 data_offset 0, 36 data count n, 40 n float64.
-* JointState: 4 stamp (int32 sec, uint32 nanosec), 12 frame_id (length, bytes, NUL),
-  name count and n names, then position, velocity, effort: count n, padding to 8, n
-  float64 each.
-* Vector3Stamped: stamp, frame_id, padding to 8, x, y, z. Float64: 4 the float64.
-* JointTrajectory: stamp, frame_id, joint_names, point count N, N points: positions,
-  velocities, accelerations, effort (count, padding to 8 when not empty, float64s),
-  time_from_start (int32 sec, uint32 nanosec).
+The input encoders (``encode_inputs``) and the output encoder (``encode_outputs``) lay
+each message out once (``cdr_format.Template``) into constant pieces and the offsets of
+its numbers; a call joins the pieces with the numbers (``struct`` / ``ndarray.tobytes``).
+A trajectory's points after the first have a fixed size (``Points``) and are written
+with one numpy record array (``encode_points``). Nothing here needs rosbags or rclpy.
 """
 
 from __future__ import annotations
@@ -40,14 +26,13 @@ from __future__ import annotations
 import math
 import operator
 import struct
-from typing import Any, Callable, Dict, List, Sequence, Tuple
+from typing import Any, Callable, List, Sequence, Tuple
 
 import numpy as np
 
-from pm5dyn_ros.codec.cdr_decode import point_template
-from pm5dyn_ros.codec.cdr_layout import (
-    check_int_range, float64_bytes, INT32_MAX, INT32_MIN, NS_PER_S, STAMP, Template, U32,
-    UINT32_MAX)
+from pm5dyn_ros.codec.cdr_format import (
+    check_int_range, float64_bytes, INT32_MAX, INT32_MIN, STAMP, Template, U32, UINT32_MAX)
+from pm5dyn_ros.codec.stamps import NS_PER_S
 
 #: A trajectory of at most this many points is written point by point (struct), a longer
 #: one with numpy records.
@@ -109,7 +94,7 @@ class Points:
                  start: int) -> None:
         """Lay out point 0 at ``start`` and the fixed-size record of the next points."""
         first = make(start)
-        self.first_layout = first.layout()
+        self.first_pattern = first.pattern()
         self.fields = tuple(fields)
         self.widths = tuple(int(np.prod(first.slots[f][2])) for f in fields)
         self.first = first.pieces(list(fields) + ['tfs'])
@@ -119,7 +104,7 @@ class Points:
         if rec.buf != again.buf or rec.slots != again.slots:  # pragma: no cover
             raise AssertionError('trajectory points do not have a fixed layout')
         self.pieces = rec.pieces(list(fields) + ['tfs'])
-        self.next_layout = rec.layout()
+        self.next_pattern = rec.pattern()
         self.dtype = rec.dtype()
         self.record = np.frombuffer(bytes(rec.buf), dtype=np.uint8)
         self.size0 = len(first.buf)
@@ -276,150 +261,3 @@ def trajectory_head(frame_id: str, joint_names: Sequence[str]) -> Tuple[bytes, b
     if tail:  # pragma: no cover - the point count is the last field
         raise AssertionError('bytes after the point count')
     return enc, mid, t.pos
-
-
-def joint_point(joints: int) -> Callable[[int], Template]:
-    """Return the Template maker of a JointTrajectoryPoint with ``joints`` of each field."""
-    def make(start: int) -> Template:
-        t = Template(start)
-        for name in ('l', 'ld', 'ldd', 'f'):
-            t.sequence(name, joints, (joints,))
-        t.stamp('tfs')
-        return t
-    return make
-
-
-def constraint_point(start: int) -> Template:
-    """Return the Template of a constraint-torque point: three empty fields, effort [tau]."""
-    t = Template(start)
-    for _ in range(3):
-        t.u32(0)
-    t.sequence('tau', 1, (1,))
-    t.stamp('tfs')
-    return t
-
-
-# --------------------------------------------------------------------------- inputs
-
-_STAMPED: Dict[Tuple[str, int], Tuple[bytes, bytes]] = {}
-
-
-def _stamped_pieces(frame_id: str, count: int) -> Tuple[bytes, bytes]:
-    """Return (header before the stamp, frame_id and padding) of a stamped message."""
-    key = (frame_id, count)
-    pieces = _STAMPED.get(key)
-    if pieces is None:
-        t = Template.message()
-        t.stamp('stamp')
-        t.string(frame_id)
-        t.raw_doubles('values', (count,))
-        enc, mid, _ = t.pieces(['stamp', 'values'])
-        if len(_STAMPED) >= 256:
-            _STAMPED.clear()
-        pieces = _STAMPED[key] = (enc, mid)
-    return pieces
-
-
-def _encode_stamped(stamp_ns: int, frame_id: str, values: Any, count: int) -> bytes:
-    enc, mid = _stamped_pieces(frame_id, count)
-    return _join((enc, stamp_bytes(stamp_ns), mid, float64_bytes(values, count, 'values')))
-
-
-def encode_pose_stamped(stamp_ns: int, frame_id: str, values: Any) -> bytes:
-    """Return a geometry_msgs/PoseStamped: position xyz, orientation xyzw (7 numbers)."""
-    return _encode_stamped(stamp_ns, frame_id, values, 7)
-
-
-def encode_twist_stamped(stamp_ns: int, frame_id: str, values: Any) -> bytes:
-    """Return a geometry_msgs/TwistStamped: linear xyz, angular xyz (6 numbers)."""
-    return _encode_stamped(stamp_ns, frame_id, values, 6)
-
-
-def encode_accel_stamped(stamp_ns: int, frame_id: str, values: Any) -> bytes:
-    """Return a geometry_msgs/AccelStamped: linear xyz, angular xyz (6 numbers)."""
-    return _encode_stamped(stamp_ns, frame_id, values, 6)
-
-
-def encode_wrench_stamped(stamp_ns: int, frame_id: str, values: Any) -> bytes:
-    """Return a geometry_msgs/WrenchStamped: force xyz, torque xyz (6 numbers)."""
-    return _encode_stamped(stamp_ns, frame_id, values, 6)
-
-
-class MultiDofEncoder:
-    """
-    Encode trajectory_msgs/MultiDOFJointTrajectory messages of one frame and joint set.
-
-    Every point has one Transform, Twist (velocity) and Twist (acceleration) per joint,
-    from a row of 19 numbers in ``TrajectoryRows.rows``' column order.
-    """
-
-    def __init__(self, frame_id: str, joint_names: Sequence[str]) -> None:
-        """Lay out the header and the points once."""
-        self.frame_id = str(frame_id)
-        self.joint_names = tuple(str(n) for n in joint_names)
-        joints = len(self.joint_names)
-        self._joints = joints
-        self._enc, self._mid, start = trajectory_head(self.frame_id, self.joint_names)
-        fields = ('tr', 've', 'ac') if joints else ()
-        self._points = Points(lambda at: point_template(joints, at), fields, start)
-
-    def encode(self, stamp_ns: int, rows: Any, tfs_sec: Any, tfs_nanosec: Any) -> bytes:
-        """
-        Return the message of N points.
-
-        ``rows`` (N, 19) for one joint (or (19,) for one point), (N, J, 19) for J joints;
-        ``tfs_sec``, ``tfs_nanosec`` (N,) integers (scalars for one point).
-        """
-        joints = self._joints
-        rows = np.asarray(rows, dtype=np.float64)
-        if joints == 1 and rows.shape in _ONE_ROW:  # streaming, one joint: no copies
-            raw = rows.tobytes()
-            p = self._points.first
-            return _join((self._enc, stamp_bytes(stamp_ns), self._mid, _ONE, p[0], raw[0:56],
-                          p[1], raw[56:104], p[2], raw[104:152], p[3], duration_bytes(
-                              scalar_int(tfs_sec), scalar_int(tfs_nanosec)), p[4]))
-        if rows.ndim == 1 and joints == 1:
-            rows = rows.reshape(1, 1, -1)
-        elif rows.ndim == 2 and joints == 1:
-            rows = rows[:, None, :]
-        if rows.ndim != 3 or rows.shape[1:] != (joints, 19):
-            raise ValueError(f'rows: expected shape (N, {joints}, 19), got {rows.shape}')
-        n = rows.shape[0]
-        head = [self._enc, stamp_bytes(stamp_ns), self._mid]
-        if not joints:  # points with empty sequences: only the times
-            head.append(_U32_PACK(n))
-            sec, nanosec = times(tfs_sec, tfs_nanosec, n)
-            return _join(head + self._points.small([], sec.tolist(), nanosec.tolist()))
-        if n == 1:  # streaming: slices of the row's bytes, no numpy copies
-            raw = rows.tobytes()
-            head.append(_ONE)
-            return _join(head + self._points.one(
-                [_join([raw[152 * j + 8 * a:152 * j + 8 * b] for j in range(joints)])
-                 for a, b in _ROW_BLOCKS],
-                duration_bytes(scalar_int(tfs_sec), scalar_int(tfs_nanosec))))
-        blocks = [rows[:, :, a:b].reshape(n, (b - a) * joints) for a, b in _ROW_BLOCKS]
-        return encode_points(self._points, head, blocks, [7 * joints, 6 * joints,
-                                                          6 * joints], ('tr', 've', 'ac'),
-                             tfs_sec, tfs_nanosec)
-
-
-_ONE_ROW = ((19,), (1, 19), (1, 1, 19))
-#: Columns of a row (``TrajectoryRows.rows``) that make a Transform, a Twist, a Twist.
-_ROW_BLOCKS = ((0, 7), (7, 13), (13, 19))
-_MULTIDOF: Dict[Tuple[str, Tuple[str, ...]], MultiDofEncoder] = {}
-
-
-def encode_multidof_trajectory(stamp_ns: int, frame_id: str, joint_names: Sequence[str],
-                               rows: Any, tfs_sec: Any, tfs_nanosec: Any) -> bytes:
-    """
-    Return a trajectory_msgs/MultiDOFJointTrajectory (see ``MultiDofEncoder.encode``).
-
-    The layout of each (frame_id, joint_names) is kept for the next call.
-    """
-    key = (frame_id, tuple(joint_names))
-    encoder = _MULTIDOF.get(key)
-    if encoder is None:
-        if len(_MULTIDOF) >= 64:
-            _MULTIDOF.clear()
-        encoder = _MULTIDOF[key] = MultiDofEncoder(frame_id, joint_names)
-    return encoder.encode(stamp_ns, rows, tfs_sec, tfs_nanosec)

@@ -46,11 +46,11 @@ import struct
 from typing import Any, Callable, Dict, List, NamedTuple, Optional, Tuple
 
 import numpy as np
-from pm5dyn_ros.codec.cdr_layout import (
-    Buffer, byte_buffer, CdrError, doubles_struct, MALFORMED, NS_PER_S, Reader, Template,
-    TRUNCATED, U32,
+from pm5dyn_ros.codec.cdr_format import (
+    Buffer, byte_buffer, CdrError, doubles_struct, MALFORMED, Reader, Template, TRUNCATED, U32,
 )
-from pm5dyn_ros.codec.cdr_results import assemble_rows, NAN_BYTES, ROW_COLUMNS
+from pm5dyn_ros.codec.decode_rows import assemble_rows, NAN_BYTES, ROW_COLUMNS
+from pm5dyn_ros.codec.stamps import NS_PER_S
 from pm5dyn_ros.codec.values import StampedValues, TrajectoryRows
 
 POSE_STAMPED = 'geometry_msgs/msg/PoseStamped'

@@ -41,12 +41,12 @@ from typing import Any, Dict, List, NoReturn, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
+from pm5dyn_ros.codec.stamps import NS_PER_S
 from pm5dyn_ros.core.errors import Pm5dynError
 
 #: Anything the decoders accept: the serialized message as a bytes-like object.
 Buffer = Union[bytes, bytearray, memoryview]
 
-NS_PER_S = 1_000_000_000
 #: The encapsulation header of little-endian XCDR1 (CDR_LE, no options).
 CDR_LE_HEADER = b'\x00\x01\x00\x00'
 
@@ -260,9 +260,12 @@ class Reader:
 
 
 @dataclass(frozen=True)
-class Layout:
+class Pattern:
     """
-    A laid-out message (or one record of it): constant bytes and where its numbers go.
+    A message's pattern (or one record's): its constant bytes and where its numbers go.
+
+    (Not a *layout*: that word names the order of the numbers in a kernel row,
+    ``core.kernel.OUTPUT_LAYOUT``.)
 
     ``slots`` maps a slot name to (offset in ``data``, number of values); a Time or
     Duration slot ``name`` covers 8 bytes (int32 sec, uint32 nanosec) and has count 1.
@@ -377,9 +380,9 @@ class Template:
         out.append(bytes(self.buf[at:]))
         return out
 
-    def layout(self) -> Layout:
+    def pattern(self) -> Pattern:
         """Return the constant bytes and the slots (stamps whole, not their halves)."""
-        return Layout(bytes(self.buf), {
+        return Pattern(bytes(self.buf), {
             name: (offset, math.prod(shape)) for name, (offset, fmt, shape)
             in self.slots.items() if not name.endswith(('_sec', '_nanosec'))})
 
