@@ -36,6 +36,7 @@
 
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
+#include <structmember.h>
 #include <math.h>
 #include <stdint.h>
 #include <string.h>
@@ -78,6 +79,8 @@ typedef struct {
   Py_ssize_t n, cap;
   double *motion, *task, *rows;
   int64_t *tfs;
+  /* what the lane answered: messages decoded and checked, messages computed and encoded */
+  long long decoded, answered;
 } Lane;
 
 static void lane_free_buffers(Lane *self) {
@@ -430,6 +433,7 @@ static PyObject *lane_decode(Lane *self, PyObject *arg) {
   }
   Py_ssize_t n = self->n;
   int64_t s = self->stamp;
+  ++self->decoded;
   return Py_BuildValue("nLLL", n, (long long)(s + self->tfs[0]),
                        (long long)(s + self->tfs[n > 1 ? 1 : 0]),
                        (long long)(s + self->tfs[n - 1]));
@@ -472,6 +476,7 @@ static PyObject *lane_part(Lane *self, PyObject *args) {
     }
     if (values != NULL)
       result = Py_BuildValue("Ls#N", (long long)stamp, (const char *)text, len, values);
+    if (result != NULL) ++self->decoded;
   } else {
     Py_INCREF(Py_None);
     result = Py_None;
@@ -513,6 +518,7 @@ static PyObject *lane_points(Lane *self, PyObject *args) {
     if (PyErr_Occurred()) return NULL;
     Py_RETURN_NONE;
   }
+  ++self->answered;
   return Py_BuildValue("NNN", jt, ct, geo);
 }
 
@@ -558,8 +564,10 @@ static PyObject *lane_sample(Lane *self, PyObject *args) {
   PyObject *result = NULL;
   if (out[0] && out[1] && out[2] && out[3] && out[4] && ok) {
     PyObject *geo = geometry(self, row);
-    if (geo != NULL)
+    if (geo != NULL) {
+      ++self->answered;
       return Py_BuildValue("NNNNNN", out[0], out[1], out[2], out[3], out[4], geo);
+    }
   } else if (!PyErr_Occurred()) {
     Py_INCREF(Py_None);
     result = Py_None;
@@ -591,6 +599,14 @@ static PyMethodDef lane_methods[] = {
   {NULL, NULL, 0, NULL}
 };
 
+static PyMemberDef lane_members[] = {
+  {"decoded", T_LONGLONG, offsetof(Lane, decoded), READONLY,
+   "messages decoded and checked (decode, part answered)"},
+  {"answered", T_LONGLONG, offsetof(Lane, answered), READONLY,
+   "messages computed and encoded (points, sample answered)"},
+  {NULL, 0, 0, 0, NULL}
+};
+
 static PyTypeObject LaneType = {
   PyVarObject_HEAD_INIT(NULL, 0)
   .tp_name = "pm5dyn_ros.pipeline._lane.Lane",
@@ -602,6 +618,7 @@ static PyTypeObject LaneType = {
   .tp_init = (initproc)lane_init,
   .tp_dealloc = (destructor)lane_dealloc,
   .tp_methods = lane_methods,
+  .tp_members = lane_members,
 };
 
 static struct PyModuleDef lane_module = {

@@ -72,6 +72,8 @@ class BytesProcessor:
         """
         self._engine = DynamicsEngine(model, config)
         self._hooks = self._engine.lane_hooks
+        self._lane: Any = None
+        self._lane_counts = (0, 0)  # (decoded, answered) of the lanes before this one
         self._log = log if log is not None else (lambda level, text: None)
         self._fast = fast
         self._configure_outputs(model, config)
@@ -88,7 +90,16 @@ class BytesProcessor:
         # a three-topic sample's joint_trajectory time_from_start for the lane (-1: none)
         self._sample_tfs_ns = (seconds_to_ns(config.trajectory_time_from_start)
                                if config.publish_joint_trajectory else -1)
-        self._lane: Any = make_lane(model, config, self._encoder) if self._fast else None
+        self._lane_counts = self._lane_answers()
+        self._lane = make_lane(model, config, self._encoder) if self._fast else None
+
+    def _lane_answers(self) -> Tuple[int, int]:
+        """Return (decoded, answered): the messages the lanes so far answered (C counts)."""
+        lane = self._lane
+        decoded, answered = self._lane_counts
+        if lane is None:
+            return decoded, answered
+        return decoded + lane.decoded, answered + lane.answered
 
     # ------------------------------------------------------------------ the narrow API
 
@@ -113,8 +124,10 @@ class BytesProcessor:
         self._configure_outputs(model, config)
 
     def stats(self) -> Counters:
-        """Return a snapshot of every counter (``DynamicsEngine.stats``)."""
-        return self._engine.stats()
+        """Return a snapshot of every counter (``DynamicsEngine.stats``) and the lane's."""
+        snap = self._engine.stats()
+        snap.lane_decoded, snap.lane_computed = self._lane_answers()
+        return snap
 
     def handle(self, topic: str, data: bytes) -> Messages:
         """Take the bytes of one input message on ``topic``; return the messages to publish."""
@@ -140,7 +153,6 @@ class BytesProcessor:
         if lane is not None:
             part = lane.part(data, _COUNTS[kind])
             if part is not None:
-                self._hooks.decoded()
                 return self._hooks.pair_checked(kind, *part)
         try:
             decoded = _DECODERS[kind](data)
@@ -154,7 +166,6 @@ class BytesProcessor:
         lane = self._lane
         part = None if lane is None else lane.part(data, 6)
         if part is not None:
-            self._hooks.decoded()
             wrench = _new(cdr.StampedValues, part)
             rejection = self._hooks.store_checked_wrench(*part)
         else:
@@ -211,7 +222,6 @@ class BytesProcessor:
             if decoded is not None:
                 count, first, second, last = decoded
                 hooks = self._hooks
-                hooks.decoded()
                 load = hooks.uniform_load(first, last)
                 out = None if load is None else lane.points(*load)
                 if out is not None:

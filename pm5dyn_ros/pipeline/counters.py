@@ -49,7 +49,7 @@ class Counters:
     trajectories_partial: int = 0     # ... published without their rejected points
     trajectory_points_withheld: int = 0  # good points not published with a rejected message
     lane_decoded: int = 0             # input messages the fast lane decoded and checked
-    lane_computed: int = 0            # samples and trajectory messages the fast lane answered
+    lane_computed: int = 0            # samples and trajectory messages it computed, encoded
     last_condition_number: float = math.nan
     last_min_stroke_margin: float = math.nan
     last_min_stroke_margin_leg: int = 0

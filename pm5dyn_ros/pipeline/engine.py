@@ -291,6 +291,10 @@ class LaneHooks:
     def __init__(self, engine: DynamicsEngine) -> None:
         """Serve ``engine``."""
         self._engine = engine
+        #: (first_ns, last_ns) -> the one load of every stamp in between, if one applies
+        #: (``WrenchTracker.take_uniform``: the engine keeps one tracker for good).
+        self.uniform_load: Callable[[int, int], Optional[Load]] = \
+            engine._wrenches.take_uniform
 
     def pair_checked(self, kind: str, stamp_ns: int, frame_id: str,
                      item: Any) -> Optional[Sample]:
@@ -327,10 +331,6 @@ class LaneHooks:
             engine._counters.count(engine._counters.messages_missing, DESIRED_TRAJECTORY,
                                    missing)
 
-    def uniform_load(self, first_ns: int, last_ns: int) -> Optional[Load]:
-        """Return the one load of every stamp in [first_ns, last_ns], if one applies."""
-        return self._engine._wrenches.take_uniform(first_ns, last_ns)
-
     def sample_motion(self, sample: Sample) -> Optional[Tuple[float, ...]]:
         """Return the 19 checked numbers of a complete sample, None if a part is bad."""
         return None if self._engine._part_rejection(sample) is not None else _motion(sample)
@@ -341,7 +341,6 @@ class LaneHooks:
         counters = self._engine._counters
         if geometry is not None:  # the lane's: its last point's (margins, cond)
             counters.note_geometry(*geometry)
-            counters.lane_computed += 1
         counters.computed += count
         counters.trajectories_computed += 1
         self._engine._trajectory_times.add(time.perf_counter_ns() - start_ns)
@@ -351,10 +350,5 @@ class LaneHooks:
         counters = self._engine._counters
         if geometry is not None:  # the lane's
             counters.note_geometry(*geometry)
-            counters.lane_computed += 1
         counters.computed += 1
         self._engine._times.add(time.perf_counter_ns() - start_ns)
-
-    def decoded(self) -> None:
-        """Count an input message that the lane decoded and checked."""
-        self._engine._counters.lane_decoded += 1

@@ -67,6 +67,7 @@ Load = Tuple[float, float, float, float, float, float, float]
 #: The load of a sample to which no wrench applies: zero, in the platform frame.
 NO_LOAD: Load = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
 _NONE_APPLIES = WrenchLookup(WrenchState.NONE)
+_NONE, _EXPIRED = -1, -2  # ``WrenchTracker._applies``: no wrench, an expired one
 
 
 def load_of(wrench: AppliedWrench) -> Load:
@@ -146,22 +147,30 @@ class WrenchTracker:
         if len(self._stamps) > self.history:
             del self._stamps[0], self._wrenches[0]
 
-    def _applies(self, stamp_ns: int, index: int) -> WrenchLookup:
+    def _applies(self, stamp_ns: int, index: int) -> int:
         """
-        Return the wrench that applies at ``stamp_ns``: the rule, written once.
+        Return which wrench applies at ``stamp_ns``: the rule, written once.
 
         The latest wrench stamped at or before ``stamp_ns`` applies (``index`` is
-        ``bisect_right`` of ``stamp_ns`` in the stamps); zero applies when it is older than
-        the timeout (EXPIRED) or when there is none (NONE). Forgets nothing.
+        ``bisect_right`` of ``stamp_ns`` in the stamps): its index; zero applies when it
+        is older than the timeout (``_EXPIRED``) or when there is none (``_NONE``).
         """
         if index == 0:
+            return _NONE
+        if stamp_ns - self._stamps[index - 1] > self.timeout_ns:
+            return _EXPIRED
+        return index - 1
+
+    def _lookup(self, stamp_ns: int, index: int) -> WrenchLookup:
+        """Return ``_applies`` as a ``WrenchLookup`` (the wrench, its stamp and age)."""
+        which = self._applies(stamp_ns, index)
+        if which == _NONE:
             return _NONE_APPLIES
         wrench_stamp = self._stamps[index - 1]
-        age = stamp_ns - wrench_stamp
-        if age > self.timeout_ns:
-            return WrenchLookup(WrenchState.EXPIRED, None, wrench_stamp, age)
-        return _new(WrenchLookup, (WrenchState.FRESH, self._wrenches[index - 1],
-                                   wrench_stamp, age))
+        if which == _EXPIRED:
+            return WrenchLookup(WrenchState.EXPIRED, None, wrench_stamp, stamp_ns - wrench_stamp)
+        return _new(WrenchLookup, (WrenchState.FRESH, self._wrenches[which], wrench_stamp,
+                                   stamp_ns - wrench_stamp))
 
     def take(self, stamp_ns: int) -> WrenchLookup:
         """
@@ -171,7 +180,7 @@ class WrenchTracker:
         applies are of no further use.
         """
         index = bisect.bisect_right(self._stamps, stamp_ns)
-        look = self._applies(stamp_ns, index)
+        look = self._lookup(stamp_ns, index)
         self._forget(index)
         return look
 
@@ -183,8 +192,8 @@ class WrenchTracker:
         applies at the earliest stamp are forgotten.
         """
         times = np.asarray(times_ns, dtype=np.int64).tolist()
-        stamps, applies = self._stamps, self._applies
-        batch = WrenchBatch.of([applies(t, bisect.bisect_right(stamps, t)) for t in times])
+        stamps, lookup = self._stamps, self._lookup
+        batch = WrenchBatch.of([lookup(t, bisect.bisect_right(stamps, t)) for t in times])
         if times:
             self._forget(bisect.bisect_right(stamps, min(times)))
         return batch
@@ -202,11 +211,11 @@ class WrenchTracker:
         index = bisect.bisect_right(stamps, first_ns)
         if index < len(stamps) and stamps[index] <= last_ns:
             return None
-        look = self._applies(last_ns, index)  # no other wrench: the same one applies
-        if look.state is WrenchState.EXPIRED:
+        which = self._applies(last_ns, index)  # no other wrench: the same one applies
+        if which == _EXPIRED:
             return None
         self._forget(index)
-        return NO_LOAD if look.wrench is None else load_of(look.wrench)
+        return NO_LOAD if which == _NONE else load_of(self._wrenches[0])
 
     def _forget(self, index: int) -> None:
         """Forget the wrenches before the one at ``index - 1`` (``bisect_right`` of a stamp)."""
