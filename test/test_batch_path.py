@@ -24,7 +24,7 @@ duplicated, late or missing) both must give, sample by sample, the same result r
 """
 
 import dataclasses
-from typing import Any, Dict, List, Tuple
+from typing import Any, Callable, Dict, List, Tuple
 
 from hypothesis import given, HealthCheck, settings, strategies as st
 import numpy as np
@@ -100,23 +100,32 @@ def counters(proc: DynamicsEngine) -> Dict[str, Any]:
     return {k: (repr(v) if isinstance(v, float) else v) for k, v in snap.items()}
 
 
-def live(config: PipelineConfig, events: List[Event]) -> Tuple[DynamicsEngine, List[Any]]:
-    """Compute each sample when it completes: (stamp, result row or rejection)."""
-    proc = DynamicsEngine(MODEL, config)
-    out: List[Any] = []
+def feed(proc: DynamicsEngine, events: List[Event], out: List[Any],
+         completed: Callable[[Any], None]) -> None:
+    """Add the events to ``proc`` (wrench outcomes into ``out``), samples to ``completed``."""
     for kind, part in events:
         if kind == 'wrench':
             out.append(('wrench', part.stamp_ns, proc.add_wrench(part)))
             continue
         sample = proc.pair(kind, part)
         if sample is not None:
-            outcome = proc.process(sample)
-            if outcome.rejection is not None:
-                out.append((outcome.stamp_ns, outcome.rejection.code,
-                            outcome.rejection.message))
-            else:
-                out.append((outcome.stamp_ns, outcome.computed.rows[0].tobytes()))
+            completed(sample)
     proc.flush()
+
+
+def live(config: PipelineConfig, events: List[Event]) -> Tuple[DynamicsEngine, List[Any]]:
+    """Compute each sample when it completes: (stamp, result row or rejection)."""
+    proc = DynamicsEngine(MODEL, config)
+    out: List[Any] = []
+
+    def process(sample: Any) -> None:
+        outcome = proc.process(sample)
+        if outcome.rejection is not None:
+            out.append((outcome.stamp_ns, outcome.rejection.code, outcome.rejection.message))
+        else:
+            out.append((outcome.stamp_ns, outcome.computed.rows[0].tobytes()))
+
+    feed(proc, events, out, process)
     return proc, out
 
 
@@ -141,17 +150,13 @@ def batch(config: PipelineConfig, events: List[Event], chunk: int
         samples.clear()
         wrenches.clear()
 
-    for kind, part in events:
-        if kind == 'wrench':
-            out.append(('wrench', part.stamp_ns, proc.add_wrench(part)))
-            continue
-        sample = proc.pair(kind, part)
-        if sample is not None:
-            samples.append(sample)
-            wrenches.append(proc.take_wrench(sample.stamp_ns))
-            if len(samples) >= chunk:
-                compute()
-    proc.flush()
+    def collect(sample: Any) -> None:
+        samples.append(sample)
+        wrenches.append(proc.take_wrench(sample.stamp_ns))
+        if len(samples) >= chunk:
+            compute()
+
+    feed(proc, events, out, collect)
     compute()
     return proc, out
 

@@ -116,14 +116,19 @@ def judge(model: Model, config: PipelineConfig, computed: Computed, motions: np.
     refused) are not judged. With ``strict_yaw`` a yaw disagreement is a rejection.
     """
     task, rows = computed.task, computed.rows
-    with np.errstate(invalid='ignore'):
-        issue = (euler_singular(task[:, 4]) | ~np.isfinite(task[:, 4])
-                 | (rows[:, _STATUS] != 0)
-                 | yaw_disagrees(config.yaw_tolerance, config.yaw_rate_tolerance, task[:, 15],
-                                 task[:, 16], rows[:, _GAMMA], rows[:, _GAMMA_D]))
+    yaw_tol, rate_tol = config.yaw_tolerance, config.yaw_rate_tolerance
+    if task.shape[0] == 1:  # one sample: the rules below on its floats, no array pass
+        candidates = [0]
+    else:  # the same rules on every row at once pick the samples to look at
+        with np.errstate(invalid='ignore'):
+            issue = (euler_singular(task[:, 4]) | ~np.isfinite(task[:, 4])
+                     | (rows[:, _STATUS] != 0)
+                     | yaw_disagrees(yaw_tol, rate_tol, task[:, 15], task[:, 16],
+                                     rows[:, _GAMMA], rows[:, _GAMMA_D]))
+        candidates = np.flatnonzero(issue).tolist()
     rejections: Dict[int, Rejection] = {}
     yaw: List[Tuple[int, str]] = []
-    for i in np.flatnonzero(issue).tolist():
+    for i in candidates:
         if skip is not None and i in skip:
             continue
         t = task[i].tolist()
@@ -135,8 +140,10 @@ def judge(model: Model, config: PipelineConfig, computed: Computed, motions: np.
         if r[_STATUS]:
             rejections[i] = status_rejection(model, names(i), t[0:5], package_row(r), i)
             continue
-        text = yaw_text(names(i), config.yaw_tolerance, config.yaw_rate_tolerance, t[15],
-                        t[16], float(r[_GAMMA]), float(r[_GAMMA_D]))
+        gamma, gamma_d = float(r[_GAMMA]), float(r[_GAMMA_D])
+        if not yaw_disagrees(yaw_tol, rate_tol, t[15], t[16], gamma, gamma_d):
+            continue
+        text = yaw_text(names(i), yaw_tol, rate_tol, t[15], t[16], gamma, gamma_d)
         if config.strict_yaw:
             rejections[i] = Rejection('yaw_disagreement', text + ' (strict_yaw)', i)
         else:

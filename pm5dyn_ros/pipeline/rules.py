@@ -122,35 +122,45 @@ def _non_finite(values: Sequence[float], fields: Sequence[str]) -> None:
             raise MessageError(name, v, 'not a finite number')
 
 
-def quaternions_ok(quats: np.ndarray, tolerance: float) -> Tuple[np.ndarray, np.ndarray]:
+def quaternion_norm(qx: Any, qy: Any, qz: Any, qw: Any, sqrt: Any = math.sqrt) -> Any:
     """
-    Return (ok, norm) of N quaternions (N, 4) x, y, z, w: the quaternion rule.
+    Return the norm of quaternions: the quaternion rule's norm, written once.
 
-    The one definition of the rule: a quaternion is usable when its norm (summed in the
-    order x, y, z, w) is not below ``ZERO_QUATERNION_NORM`` and differs from 1 by at most
-    ``tolerance``; it is then divided by that norm. One sample is the case N = 1, so a
-    point of a chunk, a one-point message and a pose are normalised to the same bits.
+    Floats with ``math.sqrt``, arrays with ``np.sqrt``: the sum in the order x, y, z, w,
+    so a point of a chunk, a one-point message and a pose are normalised to the same bits.
     """
+    return sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
+
+
+def quaternion_usable(norm: Any, tolerance: float) -> Any:
+    """
+    Return True where a quaternion of norm ``norm`` is usable: the quaternion rule.
+
+    Not zero (``ZERO_QUATERNION_NORM``) and off 1 by at most ``tolerance``; a usable
+    quaternion is divided by its norm. Floats or arrays.
+    """
+    return (norm >= ZERO_QUATERNION_NORM) & (abs(norm - 1.0) <= tolerance)
+
+
+def quaternions_ok(quats: np.ndarray, tolerance: float) -> Tuple[np.ndarray, np.ndarray]:
+    """Return (usable, norm) of N quaternions (N, 4) x, y, z, w: the rule on arrays."""
     q = quats
     with np.errstate(invalid='ignore', over='ignore'):
-        norm = np.sqrt(q[:, 0] * q[:, 0] + q[:, 1] * q[:, 1] + q[:, 2] * q[:, 2]
-                       + q[:, 3] * q[:, 3])
-        ok = (norm >= ZERO_QUATERNION_NORM) & (np.abs(norm - 1.0) <= tolerance)
-    return ok, norm
+        norm = quaternion_norm(q[:, 0], q[:, 1], q[:, 2], q[:, 3], np.sqrt)
+        return quaternion_usable(norm, tolerance), norm
 
 
 def normalized_quaternion(q: Sequence[float], field: str, tolerance: float) -> Quat:
     """
     Return the unit quaternion (x, y, z, w) of one quaternion, or raise ``MessageError``.
 
-    ``quaternions_ok`` for N = 1, with the text: a non-finite, zero or further
+    The quaternion rule for one quaternion, with the text: a non-finite, zero or further
     unnormalised quaternion raises, naming ``field``.
     """
     _non_finite(q, [f'{field}.{axis}' for axis in 'xyzw'])
-    ok, norms = quaternions_ok(np.array([q], dtype=np.float64), tolerance)
-    norm = float(norms[0])
     qx, qy, qz, qw = (float(v) for v in q)
-    if not ok[0]:
+    norm = quaternion_norm(qx, qy, qz, qw)
+    if not quaternion_usable(norm, tolerance):
         value = (qx, qy, qz, qw)
         if norm < ZERO_QUATERNION_NORM:
             raise MessageError(field, value, 'zero quaternion (no orientation)',

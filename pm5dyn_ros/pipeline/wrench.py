@@ -98,15 +98,14 @@ class WrenchBatch:
     def of(cls, lookups: Sequence[WrenchLookup]) -> 'WrenchBatch':
         """Return the batch of N one-sample lookups (the replay collects them)."""
         n = len(lookups)
-        fresh = WrenchState.FRESH
+        fresh, gone = WrenchState.FRESH, WrenchState.EXPIRED
         loads = np.array([load_of(look.wrench) if look.state is fresh  # type: ignore[arg-type]
                           else NO_LOAD for look in lookups], dtype=np.float64).reshape(n, 7)
         in_platform = loads[:, 6] != 0.0  # a zero wrench: in the platform frame, as NO_LOAD
-        expired = np.zeros(n, dtype=bool)
-        stamps = np.zeros(n, dtype=np.int64)
-        ages = np.fromiter((look.age_ns for look in lookups), dtype=np.int64, count=n)
-        for i in [i for i, look in enumerate(lookups) if look.state is WrenchState.EXPIRED]:
-            expired[i], stamps[i] = True, lookups[i].stamp_ns
+        expired = np.array([look.state is gone for look in lookups], dtype=bool)
+        stamps = np.array([look.stamp_ns if look.state is gone else 0 for look in lookups],
+                          dtype=np.int64)
+        ages = np.array([look.age_ns for look in lookups], dtype=np.int64)
         force, moment = loads[:, 0:3], loads[:, 3:6]
         return cls(force, moment, in_platform, expired, stamps, ages)
 
