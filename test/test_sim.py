@@ -372,6 +372,28 @@ def test_cli_exit_codes(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
         assert exc.value.code == 2
 
 
+def test_a_faulted_study_is_no_success(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    """A 0.1 s step diverges: exit 11, FAULT in progress and summary, no ratio from it."""
+    args = ['--out', str(tmp_path), '--cases', 'b', '--dt', '0.1', '--duration', '1.0']
+    assert cli_main(args) == 11
+    captured = capsys.readouterr()
+    progress = [line for line in captured.err.splitlines() if '] case b' in line]
+    assert len(progress) == 4 and all('status FAULT' in line for line in progress)
+    assert 'error: faulted' in captured.err and 'status FAULT' in captured.out
+    doc = json.loads((tmp_path / 'summary.json').read_text())
+    assert doc['status'] == 'FAULT' and 'case b pd' in doc['faulted_runs']
+    assert all(r['status'] == 'FAULT' and r['samples'] < 11 for r in doc['runs'])
+    assert doc['improvement_over_pd']['b'] == {name: None for name in (
+        'pd+ff', 'pd+ff(mass x0.8, com +10 mm)', 'pd+ff(mass x1.2, com +10 mm)')}
+
+
+def test_a_sound_study_reports_ok(tmp_path: Path) -> None:
+    """The same command at 1 ms: every run OK, the summary OK, ratios computed."""
+    summary = run_study(tmp_path, cases='b', duration=0.05, model_error='none')
+    assert summary['status'] == 'OK' and summary['faulted_runs'] == []
+    assert summary['improvement_over_pd']['b']['pd+ff'] is not None  # type: ignore[index]
+
+
 def test_machine_rejects_a_bad_overtravel(model: Model) -> None:
     """The overtravel is >= 0, and the widened plant model is validated (stroke_min > 0)."""
     with pytest.raises(ValueError):

@@ -27,7 +27,8 @@ simulated machine (``SimulatedMachine``, the true model) tracks the circle under
 The machine starts on the trajectory's initial state. The controller runs at the
 integration rate (1/dt), its force held over each step. Outputs in the folder:
 ``summary.json`` (per run: RMS and peak tracking error of the leg lengths and of the
-platform position, RMS actuator force, end-stop events; per case: error ratios),
+platform position, RMS actuator force, end-stop events, status; per case: error ratios,
+null where either run faulted; ``status`` FAULT and ``faulted_runs`` when any run did),
 ``tracking.csv`` (every sample of every run) and ``tracking.png`` (errors against time).
 """
 
@@ -148,6 +149,16 @@ class Run:
     events: List[str] = field(default_factory=list)
     wall_time: float = 0.0
 
+    @property
+    def faulted(self) -> bool:
+        """Whether the simulation stopped early because a step could not be computed."""
+        return bool(self.status & MachineStatus.FAULT)
+
+    @property
+    def status_name(self) -> str:
+        """Return the final machine status: 'OK', 'END_STOP', 'FAULT' or both joined."""
+        return self.status.name if self.status else 'OK'  # type: ignore[return-value]
+
     def summary(self) -> Dict[str, object]:
         """Return the run's figures for summary.json."""
         pos = np.linalg.norm(self.position_error, axis=1)
@@ -166,7 +177,7 @@ class Run:
             'force_rms_per_leg_N': np.sqrt(np.mean(self.force ** 2, axis=0)).tolist(),
             'force_peak_N': float(np.abs(self.force).max()),
             'samples': int(self.t.size),
-            'status': self.status.name if self.status else 'OK',
+            'status': self.status_name,
             'end_stop_events': self.events,
             'wall_time_s': self.wall_time,
         }
@@ -254,8 +265,9 @@ def run_study(out_dir: Union[str, Path], cases: str = 'abc',
             runs.append(run)
             say(f'[{len(runs)}/{total}] case {case} {name}: leg error rms '
                 f'{_rms(run.leg_error) * 1e6:.2f} um, position rms '
-                f'{_rms(np.linalg.norm(run.position_error, axis=1)) * 1e6:.2f} um '
-                f'({run.t.size} samples, {run.wall_time:.1f} s)')
+                f'{_rms(np.linalg.norm(run.position_error, axis=1)) * 1e6:.2f} um, '
+                f'status {run.status_name} ({run.t.size} of {t.size} samples, '
+                f'{run.wall_time:.1f} s)')
     wall = time.perf_counter() - started
     summary = _summary(runs, cases, spec, gains, dt, duration, bandwidth_hz, method, wall)
     out.mkdir(parents=True, exist_ok=True)
@@ -275,12 +287,16 @@ def _summary(runs: List[Run], cases: str, spec: ModelErrorSpec, gains: PDGains, 
              duration: float, bandwidth_hz: float, method: str,
              wall: float) -> Dict[str, object]:
     by = {(r.case, r.name): r.summary() for r in runs}
-    ratios: Dict[str, Dict[str, Dict[str, Optional[float]]]] = {}
+    faulted = {(r.case, r.name) for r in runs if r.faulted}
+    ratios: Dict[str, Dict[str, Optional[Dict[str, Optional[float]]]]] = {}
     for case in cases:
         pd = by[(case, 'pd')]
         ratios[case] = {}
         for (c, name), s in by.items():
             if c != case or name == 'pd':
+                continue
+            if (case, 'pd') in faulted or (case, name) in faulted:
+                ratios[case][name] = None  # no figure from a run that stopped early
                 continue
             ratios[case][name] = {
                 key: _ratio(pd[f'{key}_m'], s[f'{key}_m'])  # type: ignore[arg-type]
@@ -298,6 +314,8 @@ def _summary(runs: List[Run], cases: str, spec: ModelErrorSpec, gains: PDGains, 
                             'platform_com_shift_m': list(spec.com)},
             'trajectory': 'X = 0.15 cos 2t, Y = 0.15 sin 2t, Z = 0.98 m, alpha = beta = 0',
         },
+        'status': 'FAULT' if faulted else 'OK',
+        'faulted_runs': [f'case {c} {name}' for c, name in sorted(faulted)],
         'runs': list(by.values()),
         'improvement_over_pd': ratios,
         'timing': {'wall_time_s': wall, 'simulated_time_s': simulated, 'steps': steps,

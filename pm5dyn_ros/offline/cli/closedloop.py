@@ -17,8 +17,10 @@
 Simulates the paper's circle (load cases a, b, c) under joint PD alone, PD plus exact
 inverse-dynamics feedforward, and PD plus feedforward from wrong models, and writes
 ``summary.json``, ``tracking.csv`` and ``tracking.png`` in ``--out`` (docs/twin.md).
-Exit codes as the other offline tools (``pm5dyn_ros.cli.ExitCode``): 0 OK, 2 usage,
-5 output exists (no --force) or cannot be written, 130 interrupted.
+Exit codes as the other offline tools (``pm5dyn_ros.offline.cli.common.ExitCode``): 0 OK,
+2 usage, 5 output exists (no --force) or cannot be written, 11 a run faulted (the outputs
+are written, its status is in summary.json, and no improvement figure is computed from it),
+130 interrupted.
 """
 
 from __future__ import annotations
@@ -127,9 +129,14 @@ def main(argv: List[str]) -> int:
     timing = summary['timing']
     print(f'{len(summary["runs"])} runs, {timing["steps"]} steps in '  # type: ignore
           f'{timing["wall_time_s"]:.1f} s (real-time factor '  # type: ignore
-          f'{timing["real_time_factor"]:.1f}) -> '  # type: ignore
+          f'{timing["real_time_factor"]:.1f}), status {summary["status"]} -> '  # type: ignore
           + ', '.join(str(args.out / n) for n in ('summary.json', 'tracking.csv',
                                                   'tracking.png')))
+    if summary['faulted_runs']:
+        sys.stderr.write(f'{PROG}: error: faulted (the simulation diverged and stopped): '
+                         + ', '.join(summary['faulted_runs'])  # type: ignore[arg-type]
+                         + '; try a smaller --dt or other gains\n')
+        return ExitCode.FAULT
     return ExitCode.OK
 
 

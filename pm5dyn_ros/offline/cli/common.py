@@ -37,7 +37,7 @@ from pm5dyn_ros.pipeline import ConfigError, PipelineConfig
 
 
 class ExitCode(enum.IntEnum):
-    """Exit codes of the offline commands (pm5dyn-trajectory, -replay, -paper, -identify)."""
+    """Exit codes of the offline commands (docs/offline.md, "Errors and exit codes")."""
 
     OK = 0
     USAGE = 2            # bad command line (argparse), bad option value or remap
@@ -49,6 +49,7 @@ class ExitCode(enum.IntEnum):
     DATA = 8             # identification: NaN, samples the model cannot compute, too few
     NOT_EXCITED = 9      # identification: the data do not excite some base parameters
     FIT = 10             # identification: the consistent fit failed or gives no valid model
+    FAULT = 11           # closed loop: a simulated run faulted (diverged); outputs written
     INTERRUPTED = 130    # Ctrl-C
 
 
