@@ -104,6 +104,28 @@ def test_force_never_removes_a_folder_that_is_not_a_bag(
     assert (folder / 'thesis.tex').exists()
 
 
+def test_force_never_removes_a_file_in_place_of_a_bag(tmp_path: Path, good_bag: Path) -> None:
+    """--force replaces only what the tool writes: a bag folder, not a plain file."""
+    precious = tmp_path / 'precious.yaml'
+    precious.write_text('model: 10 KB of hand-tuned values\n')
+    check(run_module('replay', good_bag, '-o', precious, '--force'), ExitCode.OUTPUT,
+          'is a file, not a bag folder; not removing it')
+    check(run_module('trajectory', precious, '--case', 'a', '--rate', 10, '--force'),
+          ExitCode.OUTPUT, 'is a file, not a bag folder; not removing it')
+    assert precious.read_text() == 'model: 10 KB of hand-tuned values\n'
+
+
+def test_force_never_removes_a_folder_in_place_of_a_file(
+        tmp_path: Path, good_bag: Path) -> None:
+    """A folder where the CSV or plot should go stays, even with --force."""
+    folder = tmp_path / 'results.csv'
+    folder.mkdir()
+    (folder / 'keep.txt').write_text('...')
+    check(run_module('replay', good_bag, '--no-bag', '--csv', folder, '--force'),
+          ExitCode.OUTPUT, 'is a folder, not a file')
+    assert (folder / 'keep.txt').exists()
+
+
 def test_replay_bad_params(tmp_path: Path, good_bag: Path) -> None:
     params = tmp_path / 'p.yaml'
     params.write_text('dynamics_node:\n  ros__parameters:\n    model:\n'

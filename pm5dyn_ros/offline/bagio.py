@@ -113,22 +113,49 @@ def jazzy_typestore() -> 'Typestore':
 
 def prepare_output(path: Path, force: bool) -> None:
     """
-    Make ``path`` free for a new output, removing an old one only when ``force``.
+    Make ``path`` free for a new output file (CSV, plot, YAML, JSON), removing an old one
+    only when ``force``.
 
-    A directory is only removed when it is a bag (holds metadata.yaml) or is empty, so a
-    mistyped ``--force`` never deletes an unrelated folder.
+    ``--force`` replaces only what the tool itself would write: a plain file (or a
+    symbolic link, which is removed, not its target). A folder is never removed.
     """
-    if not path.exists() and not path.is_symlink():
+    if not _exists(path, force):
         return
-    if not force:
-        raise OutputExistsError(f'output {str(path)!r} exists (use --force to overwrite)')
     if path.is_dir() and not path.is_symlink():
-        if not (path / 'metadata.yaml').exists() and any(path.iterdir()):
-            raise OutputExistsError(f'output {str(path)!r} is a non-empty folder that is not '
-                                    'a bag; not removing it even with --force')
+        raise OutputExistsError(f'output {str(path)!r} is a folder, not a file; not removing '
+                                'it even with --force')
+    path.unlink()
+
+
+def prepare_bag_output(path: Path, force: bool) -> None:
+    """
+    Make ``path`` free for a new bag folder, removing an old one only when ``force``.
+
+    ``--force`` replaces only what the tool itself would write: a bag folder (it holds
+    metadata.yaml) or an empty folder. A plain file or any other folder is refused, so a
+    mistyped ``-o precious.yaml --force`` never deletes unrelated data.
+    """
+    if not _exists(path, force):
+        return
+    if path.is_symlink():
+        path.unlink()
+    elif not path.is_dir():
+        raise OutputExistsError(f'output {str(path)!r} is a file, not a bag folder; not '
+                                'removing it even with --force')
+    elif (path / 'metadata.yaml').exists() or not any(path.iterdir()):
         shutil.rmtree(path)
     else:
-        path.unlink()
+        raise OutputExistsError(f'output {str(path)!r} is a non-empty folder that is not '
+                                'a bag; not removing it even with --force')
+
+
+def _exists(path: Path, force: bool) -> bool:
+    """Whether ``path`` exists (a dangling link too); raise when it does and not ``force``."""
+    if not path.exists() and not path.is_symlink():
+        return False
+    if not force:
+        raise OutputExistsError(f'output {str(path)!r} exists (use --force to overwrite)')
+    return True
 
 
 class BagMessage(NamedTuple):
@@ -366,7 +393,7 @@ class BagWriter:
         """Prepare a new bag at ``path``; an existing one is replaced only when ``force``."""
         self.path = Path(path)
         self.typestore = typestore or jazzy_typestore()
-        prepare_output(self.path, force)
+        prepare_bag_output(self.path, force)
         rb = rosbags()
         plugin = rb.StoragePlugin.MCAP if storage is Storage.MCAP else rb.StoragePlugin.SQLITE3
         self._writer = rb.Writer(self.path, version=BAG_VERSION, storage_plugin=plugin)

@@ -37,7 +37,9 @@ from pm5dyn_ros.codec.topics import (
 )
 from pm5dyn_ros.codec.values import StampedValues
 from pm5dyn_ros.core import default_model, DynamicsResult, Model
-from pm5dyn_ros.offline.bagio import BagReader, BagWriter, CorruptBagError, prepare_output
+from pm5dyn_ros.offline.bagio import (
+    BagReader, BagWriter, CorruptBagError, prepare_bag_output, prepare_output,
+)
 from pm5dyn_ros.offline.bagio import Storage
 from pm5dyn_ros.offline.bagtopics import BagTopics
 from pm5dyn_ros.offline.csvout import CsvWriter
@@ -193,7 +195,9 @@ def replay(in_bag: Path, options: ReplayOptions, outputs: ReplayOutputs,
     closed properly, then ``CorruptBagError`` is raised with ``summary`` attached.
     """
     topics = options.topics
-    for path in (outputs.bag, outputs.csv, outputs.plot):
+    if outputs.bag is not None:
+        prepare_bag_output(outputs.bag, outputs.force)
+    for path in (outputs.csv, outputs.plot):
         if path is not None:
             prepare_output(path, outputs.force)
     summary = ReplaySummary()
