@@ -14,24 +14,38 @@
 """
 Helpers of the tests that run the installed executables: start, Ctrl-C.
 
-Importing this module skips the importing test module where rclpy or the installed
-package (an ament index entry: ``colcon build`` and a sourced workspace) is missing, and
-keeps DDS on this host.
+A test module sets ``pytestmark = requires_installed_package``: its tests skip where rclpy
+or the installed package (an ament index entry: ``colcon build`` and a sourced workspace)
+is missing. Importing this module never skips (a module-level skip would end the whole
+collection under launch_testing's pytest plugin), and it keeps DDS on this host.
 """
 
 import os
 import signal
 import subprocess
+from typing import Optional
 
 import pytest
 
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-rclpy = pytest.importorskip('rclpy')
-packages = pytest.importorskip('ament_index_python.packages')
-try:
-    packages.get_package_prefix('pm5dyn_ros')
-except packages.PackageNotFoundError:
-    pytest.skip('pm5dyn_ros is not installed in a sourced workspace', allow_module_level=True)
+
+
+def _missing() -> Optional[str]:
+    """Return why the installed executables cannot run here, or None."""
+    try:
+        import rclpy  # noqa: F401
+        from ament_index_python import packages
+    except ImportError as exc:
+        return f'needs ROS 2 (rclpy, ament_index_python): {exc}'
+    try:
+        packages.get_package_prefix('pm5dyn_ros')
+    except packages.PackageNotFoundError:
+        return 'pm5dyn_ros is not installed in a sourced workspace'
+    return None
+
+
+MISSING = _missing()
+requires_installed_package = pytest.mark.skipif(MISSING is not None, reason=MISSING or '')
 
 
 def start(*cmd: str) -> subprocess.Popen:

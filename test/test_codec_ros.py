@@ -20,21 +20,22 @@ what rclpy serializes. Skips without rclpy.
 """
 
 import numpy as np
-import pytest
-
-rclpy_serialization = pytest.importorskip('rclpy.serialization')
-
-from pm5dyn_ros import paper  # noqa: E402, I100
-from pm5dyn_ros.codec import cdr  # noqa: E402
-from pm5dyn_ros.codec.builders import (  # noqa: E402
+from pm5dyn_ros import paper
+from pm5dyn_ros.codec import cdr
+from pm5dyn_ros.codec.builders import (
     OutputBuilder, task_messages, task_trajectory_message, wrench_message,
 )
-from pm5dyn_ros.codec.message_classes import MessageTypes  # noqa: E402
-from pm5dyn_ros.codec.objects import trajectory_rows  # noqa: E402
-from pm5dyn_ros.core import default_model, inverse_dynamics_batch  # noqa: E402
+from pm5dyn_ros.codec.message_classes import MessageTypes
+from pm5dyn_ros.codec.objects import trajectory_rows
+from pm5dyn_ros.core import default_model, inverse_dynamics_batch
+import pytest
 
-serialize = rclpy_serialization.serialize_message
-TYPES = MessageTypes.from_ros()
+try:  # no module-level skip: under launch_testing's plugin it would end the collection
+    from rclpy.serialization import serialize_message as serialize
+    TYPES = MessageTypes.from_ros()
+except ImportError:
+    serialize = TYPES = None
+pytestmark = pytest.mark.skipif(TYPES is None, reason='needs rclpy and the ROS 2 messages')
 MODEL = default_model()
 NS = 1_000_000_000
 

@@ -23,17 +23,23 @@ import unittest
 
 import pytest
 
-os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-launch_testing = pytest.importorskip('launch_testing')
-rclpy = pytest.importorskip('rclpy')
+os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'  # before rclpy is imported
+try:  # no module-level skip: under launch_testing's plugin it would end the collection
+    from ament_index_python.packages import get_package_share_directory
+    from launch import LaunchDescription
+    from launch.actions import IncludeLaunchDescription
+    from launch.launch_description_sources import PythonLaunchDescriptionSource
+    from launch_testing import post_shutdown_test
+    import launch_testing.actions
+    import launch_testing.asserts
+    import rclpy
+    from std_msgs.msg import Float64MultiArray
+except ImportError:
+    rclpy = None
 
-from ament_index_python.packages import get_package_share_directory  # noqa: E402, I100
-from launch import LaunchDescription  # noqa: E402
-from launch.actions import IncludeLaunchDescription  # noqa: E402
-from launch.launch_description_sources import PythonLaunchDescriptionSource  # noqa: E402
-import launch_testing.actions  # noqa: E402
-import launch_testing.asserts  # noqa: E402
-from std_msgs.msg import Float64MultiArray  # noqa: E402
+    def post_shutdown_test():  # noqa: D103 (the classes below skip without ROS)
+        return lambda cls: cls
+pytestmark = pytest.mark.skipif(rclpy is None, reason='needs ROS 2 (rclpy, launch_testing)')
 
 
 @pytest.mark.launch_test
@@ -70,7 +76,7 @@ class TestDemo(unittest.TestCase):
             self.assertTrue(all(abs(v) < 1e5 for v in msg.data))
 
 
-@launch_testing.post_shutdown_test()
+@post_shutdown_test()
 class TestShutdown(unittest.TestCase):
     """Both processes exit cleanly on shutdown (SIGINT: no traceback, code 0)."""
 

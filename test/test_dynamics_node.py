@@ -23,23 +23,26 @@ import time
 import numpy as np
 import pytest
 
-os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-rclpy = pytest.importorskip('rclpy')
-
-from pm5dyn_ros import paper  # noqa: E402, I100
-from pm5dyn_ros.codec.builders import (  # noqa: E402
+from pm5dyn_ros import paper  # noqa: I100
+from pm5dyn_ros.codec.builders import (
     task_messages, task_trajectory_message, wrench_message,
 )
-from pm5dyn_ros.codec.message_classes import MessageTypes  # noqa: E402
-from pm5dyn_ros.codec.stamps import stamp_to_ns  # noqa: E402
-from pm5dyn_ros.core import default_model, inverse_dynamics_batch, WrenchFrame  # noqa: E402
-from pm5dyn_ros.node.dynamics_node import DynamicsNode  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
-from rclpy.parameter import Parameter  # noqa: E402
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
+from pm5dyn_ros.codec.message_classes import MessageTypes
+from pm5dyn_ros.codec.stamps import stamp_to_ns
+from pm5dyn_ros.core import default_model, inverse_dynamics_batch, WrenchFrame
 
-QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE,
-                 history=HistoryPolicy.KEEP_LAST)
+os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'  # before rclpy is imported
+try:  # no module-level skip: under launch_testing's plugin it would end the collection
+    import rclpy
+    from pm5dyn_ros.node.dynamics_node import DynamicsNode
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+    QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE,
+                     history=HistoryPolicy.KEEP_LAST)
+except ImportError:
+    rclpy = None
+pytestmark = pytest.mark.skipif(rclpy is None, reason='needs rclpy (ROS 2)')
 
 
 @pytest.fixture

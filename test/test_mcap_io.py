@@ -31,8 +31,17 @@ from pm5dyn_ros.offline import mcap_read
 from pm5dyn_ros.offline.bagio import BagReader, CorruptBagError
 import pytest
 
-mcap_writer = pytest.importorskip('mcap.writer')
-Reader = pytest.importorskip('rosbags.rosbag2').Reader
+try:  # no module-level skip: under launch_testing's plugin it would end the collection
+    from mcap import writer as mcap_writer
+except ImportError:
+    mcap_writer = None
+try:
+    from rosbags.rosbag2 import Reader
+except ImportError:
+    Reader = None
+pytestmark = pytest.mark.skipif(
+    mcap_writer is None or Reader is None,
+    reason='needs the Python packages mcap and rosbags (requirements-test.txt)')
 Message = Tuple[int, int, float]  # channel index, log time, value
 
 

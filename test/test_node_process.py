@@ -24,11 +24,15 @@ import subprocess
 import time
 
 import pytest
-from ros_processes import ctrl_c, rclpy, start  # first: it skips the module without ROS
+from ros_processes import ctrl_c, MISSING, requires_installed_package, start
 
-from diagnostic_msgs.msg import DiagnosticArray  # noqa: I100
-from geometry_msgs.msg import PoseStamped  # noqa: I100
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+if MISSING is None:  # the ROS imports only where ROS is (the tests skip elsewhere)
+    from diagnostic_msgs.msg import DiagnosticArray
+    from geometry_msgs.msg import PoseStamped
+    import rclpy
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+pytestmark = requires_installed_package
 
 
 @pytest.mark.parametrize('run', range(2))

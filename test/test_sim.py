@@ -383,8 +383,8 @@ def test_a_faulted_study_is_no_success(tmp_path: Path, capsys: pytest.CaptureFix
     doc = json.loads((tmp_path / 'summary.json').read_text())
     assert doc['status'] == 'FAULT' and 'case b pd' in doc['faulted_runs']
     assert all(r['status'] == 'FAULT' and r['samples'] < 11 for r in doc['runs'])
-    assert doc['improvement_over_pd']['b'] == {name: None for name in (
-        'pd+ff', 'pd+ff(mass x0.8, com +10 mm)', 'pd+ff(mass x1.2, com +10 mm)')}
+    assert doc['improvement_over_pd']['b'] == dict.fromkeys(
+        ('pd+ff', 'pd+ff(mass x0.8, com +10 mm)', 'pd+ff(mass x1.2, com +10 mm)'))
 
 
 def test_a_sound_study_reports_ok(tmp_path: Path) -> None:

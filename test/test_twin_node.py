@@ -22,11 +22,15 @@ import time
 from typing import Dict, Tuple
 
 import numpy as np
-from ros_processes import ctrl_c, rclpy, start  # first: it skips the module without ROS
+from ros_processes import ctrl_c, MISSING, requires_installed_package, start
 
-from rclpy.parameter import Parameter  # noqa: I100
-from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
+if MISSING is None:  # the ROS imports only where ROS is (the tests skip elsewhere)
+    import rclpy
+    from rclpy.parameter import Parameter
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+
+pytestmark = requires_installed_package
 
 #: Steps compared (simulation time 1.5 s at 1 kHz: past the start-from-rest transient).
 STEPS = 1500

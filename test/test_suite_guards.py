@@ -1,0 +1,67 @@
+# Copyright 2026 pm5dyn_ros contributors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+"""
+Guards of the test suite itself: a missing optional dependency skips only its own tests.
+
+Under launch_testing's pytest plugin (``colcon test``) a skip raised while a module is
+imported (``pytest.importorskip`` or ``pytest.skip(allow_module_level=True)`` at module
+level) ends the collection of the whole suite: ``collected 0 items / 1 skipped``. So no
+test module may skip at import time; each uses a ``pytestmark = pytest.mark.skipif(...)``.
+"""
+
+import ast
+from pathlib import Path
+from typing import Iterator, List
+
+import pytest
+
+TEST_DIR = Path(__file__).resolve().parent
+
+
+def _module_level_calls(tree: ast.Module) -> Iterator[ast.Call]:
+    """Yield the calls run when the module is imported (not those inside functions)."""
+    todo: List[ast.AST] = list(tree.body)
+    while todo:
+        node = todo.pop()
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda)):
+            continue
+        if isinstance(node, ast.ClassDef):
+            todo.extend(node.decorator_list + node.bases)  # not the methods' bodies
+            continue
+        if isinstance(node, ast.Call):
+            yield node
+        todo.extend(ast.iter_child_nodes(node))
+
+
+def _is_import_time_skip(call: ast.Call) -> bool:
+    name = getattr(call.func, 'attr', getattr(call.func, 'id', ''))
+    if name == 'importorskip':
+        return True
+    return name == 'skip' and any(k.arg == 'allow_module_level' for k in call.keywords)
+
+
+@pytest.mark.parametrize('path', sorted(TEST_DIR.glob('*.py')), ids=lambda p: p.name)
+def test_no_module_skips_at_import_time(path: Path) -> None:
+    tree = ast.parse(path.read_text(), str(path))
+    bad = [call.lineno for call in _module_level_calls(tree) if _is_import_time_skip(call)]
+    assert not bad, f'{path.name}: a skip at import time on line(s) {bad}; use pytestmark'
+
+
+def test_the_guard_sees_an_import_time_skip() -> None:
+    """The check above finds both forms, at top level and inside a top-level try."""
+    src = ("import pytest\ntry:\n    m = pytest.importorskip('m')\nexcept Exception:\n    pass\n"
+           "pytest.skip('x', allow_module_level=True)\n"
+           "def f():\n    pytest.importorskip('n')\n")
+    calls = [c for c in _module_level_calls(ast.parse(src)) if _is_import_time_skip(c)]
+    assert sorted(c.lineno for c in calls) == [3, 6]
