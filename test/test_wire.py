@@ -177,17 +177,6 @@ def test_stamp_gaps_of_a_fixed_rate_stream_count_missing_messages() -> None:
     assert dict(report.values)['messages_missing.desired_pose'] == '29'
 
 
-def test_irregular_stamps_are_not_counted_as_missing() -> None:
-    from pm5dyn_ros.pipeline.gaps import StampGaps
-    gaps = StampGaps()
-    for stamp in np.cumsum([10, 10, 17, 10, 26, 10, 43]):  # gaps of 1.7, 2.6, 4.3 periods
-        gaps.observe(int(stamp))
-    assert gaps.missing == 0
-    for stamp in (200, 210, 240, 270):  # 2 + 2 missing
-        gaps.observe(stamp)
-    assert gaps.missing == 4
-
-
 def test_a_missing_trajectory_chunk_is_counted_point_by_point() -> None:
     wire = WireProcessor(MODEL)
     tfs = np.arange(4) * 1_000_000

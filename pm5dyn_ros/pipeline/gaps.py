@@ -16,79 +16,136 @@ Input messages that never arrived, inferred from gaps in a fixed-rate stream's s
 
 DDS drops a message silently when a keep-last history overwrites it before the node
 takes it (a burst, a slow callback): Cyclone DDS raises no ``message_lost`` event for
-that. The node's inputs are fixed-rate streams stamped at the commanded times, so a gap
-between consecutive stamps that is a whole multiple k >= 2 of the stream's period means
-k - 1 messages are missing. The period is the shortest interval seen lately; a gap that
-is not close to a whole multiple of it (an irregular stream) is not counted.
+that. The node's inputs are fixed-rate streams, so the stamps say how many messages
+should have come. Two facts shape the rule (docs/node.md, "Missing inputs"):
+
+- **The period is the median of the last ``WINDOW`` intervals**, not their minimum. A
+  sender that stamps at send time catches up after a scheduling delay: two messages leave
+  microseconds apart. One such interval made a minimum-based period ~100 times too short,
+  so every normal interval looked like a gap (thousands of false alarms in two minutes).
+  Losses and catch-ups are a minority of the intervals, so the median is the rate.
+- **A delay followed by a catch-up is no loss.** Intervals outside [0.5, 1.5) periods
+  form an irregular run; the run's *phase*, sum(interval / period - 1), is how many
+  periods the stamps got ahead of the messages that came. A delay of 3 periods and the
+  two catch-up messages after it give 2 - 0.99 - 0.99 ≈ 0: nothing missing; a lost
+  message gives 1. When ``SETTLED`` regular intervals in a row end the run (a late
+  message is often followed by other late ones before the catch-up), round(phase)
+  messages are counted as missing if the phase is that close (``WHOLE_TOLERANCE``) to a
+  whole number;
+  otherwise (an irregular stream) nothing is counted. A run longer than ``MAX_RUN`` is a
+  change of rate (or a catch-up too long to judge): it is dropped uncounted, and the
+  median follows a new rate within ``WINDOW / 2`` intervals.
+
+So a loss is counted ``SETTLED`` messages after it, and
+the count is a lower bound: a loss inside a long catch-up, or at the very end of a
+stream, is not seen.
 """
 
 from __future__ import annotations
 
 from typing import Optional, Sequence
 
-#: How close (in periods) a gap must be to a whole number of periods to count.
-WHOLE_TOLERANCE = 0.1
-#: Intervals per block of the period's minimum.
-WINDOW = 256
+#: How close (in periods) a run's phase must be to a whole number to count.
+WHOLE_TOLERANCE = 0.25
+#: Intervals of the period's median (a power of two).
+WINDOW = 64
+#: The median is recomputed every UPDATE intervals (a power of two), and at each of the
+#: first UPDATE intervals.
+UPDATE = 16
+#: Irregular intervals in a row after which the stream is taken to have a new rate.
+MAX_RUN = 8
+#: Regular intervals in a row that end an irregular run.
+SETTLED = 3
+#: Intervals before the first count.
+MIN_INTERVALS = 2
+_MASK = WINDOW - 1
 
 
 class StampGaps:
     """
     Count the messages missing from one stream of increasing stamps.
 
-    The period is the shortest interval of the current and the previous block of
-    ``WINDOW`` intervals: O(1) per stamp, and it follows a change of rate within two
-    blocks.
+    O(1) per stamp in the usual case (a regular interval outside a run); the median is
+    a sort of ``WINDOW`` integers every ``UPDATE`` stamps.
     """
 
     def __init__(self) -> None:
         """Start with no stamp seen."""
         self._last: Optional[int] = None
-        self._block_min = self._previous_min = 0  # 0: none yet
-        self._period = 0  # the smaller of the two non-zero minima (0: none yet)
-        self._block_count = 0
+        self._ring = [0] * WINDOW   # the latest intervals (ns)
+        self._seen = 0              # intervals written into the ring
+        self._period = 0            # the median interval (0: none yet)
+        self._low = self._high = 0  # a regular interval is in [low, high)
+        self._run = 0               # irregular intervals in the current run
+        self._regular = 0           # regular intervals since the run's last irregular one
+        self._phase = 0.0           # the run's periods ahead of its messages
         self.missing = 0
 
-    def _add_interval(self, interval: int) -> None:
-        if not self._block_min or interval < self._block_min:
-            self._block_min = interval
-            if not self._period or interval < self._period:
-                self._period = interval
-        self._block_count += 1
-        if self._block_count == WINDOW:
-            self._previous_min, self._block_min, self._block_count = self._block_min, 0, 0
-            self._period = self._previous_min
+    def _sample(self, interval: int) -> None:
+        """Put one interval into the ring; refresh the median when it is due."""
+        seen = self._seen
+        self._ring[seen & _MASK] = interval
+        self._seen = seen = seen + 1
+        if seen <= UPDATE or not seen & (UPDATE - 1):
+            recent = sorted(self._ring[:min(seen, WINDOW)])
+            self._set_period(recent[len(recent) // 2])
+
+    def _set_period(self, period: int) -> None:
+        if not self._low <= period < self._high:  # a new rate: a run so far says nothing
+            self._run, self._phase, self._regular = 0, 0.0, 0
+        self._period = period
+        self._low, self._high = period // 2, period + period // 2
 
     def observe(self, stamp_ns: int) -> int:
-        """Take the next stamp; return how many messages are missing before it."""
+        """Take the next stamp; return how many messages were found missing."""
         last, self._last = self._last, stamp_ns
         if last is None or stamp_ns <= last:
             return 0
         interval = stamp_ns - last
-        period = self._period
-        if self._block_min and interval >= self._block_min \
-                and self._block_count < WINDOW - 1:  # the usual case of _add_interval
-            self._block_count += 1
-        else:
-            self._add_interval(interval)
-        if not period or interval < 1.5 * period:
+        self._sample(interval)
+        if self._low <= interval < self._high and not self._run:
+            return 0  # the usual case
+        return self._irregular(interval)
+
+    def _irregular(self, interval: int) -> int:
+        """Go on with (or end) an irregular run; return the messages it lost."""
+        if self._seen < MIN_INTERVALS or not self._period:
             return 0
-        ratio = interval / period
-        whole = round(ratio)
-        if abs(ratio - whole) > WHOLE_TOLERANCE:
+        self._phase += interval / self._period - 1.0
+        if not self._low <= interval < self._high:
+            self._run += 1
+            self._regular = 0
+            if self._run > MAX_RUN:  # a new rate or a long catch-up, not gaps
+                self._run, self._phase = 0, 0.0
             return 0
-        self.missing += whole - 1
-        return whole - 1
+        self._regular += 1
+        if self._regular < SETTLED:
+            return 0  # a late message may still be followed by a catch-up
+        return self._close()
+
+    def _close(self) -> int:
+        """End the irregular run; return (and count) the messages it lost."""
+        phase, self._run, self._phase, self._regular = self._phase, 0, 0.0, 0
+        whole = round(phase)
+        if whole < 1 or abs(phase - whole) > WHOLE_TOLERANCE:
+            return 0
+        self.missing += whole
+        return whole
 
     def observe_times(self, times_ns: Sequence[int]) -> int:
         """
         Take a message's first, second (if any) and last point times; return the missing.
 
-        Consecutive points give the period; only the interval from the previous
-        message's last point to this one's first can hold a gap.
+        Consecutive points declare the period (one more interval for the median); only
+        the interval from the previous message's last point to this one's first can hold
+        a gap. A message of several points is on schedule by its own declaration, so it
+        ends an irregular run at once.
         """
-        if len(times_ns) > 1 and times_ns[1] > times_ns[0]:
-            self._add_interval(int(times_ns[1]) - int(times_ns[0]))
+        several = len(times_ns) > 1 and times_ns[1] > times_ns[0]
+        if several:
+            self._sample(int(times_ns[1]) - int(times_ns[0]))
         missing = self.observe(int(times_ns[0]))
         self._last = int(times_ns[-1])
+        if several and self._run:
+            missing += self._close()
         return missing
