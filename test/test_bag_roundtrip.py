@@ -137,6 +137,75 @@ def test_bad_samples_are_rejected_and_the_rest_computed(tmp_path: Path) -> None:
     assert len((tmp_path / 'o.csv').read_text().splitlines()) == n - 3 + 1
 
 
+def test_replay_names_every_rejected_input(tmp_path: Path) -> None:
+    """Stamp, topic, rule and the node's text of each rejection: listed and written."""
+    import csv
+    from pm5dyn_ros.offline.bagio import BagWriter, Storage
+    src, bad = tmp_path / 'in', tmp_path / 'bad'
+    assert run_module('trajectory', src, '--case', 'b', '--rate', RATE).returncode == 0
+    with BagReader(src) as reader, BagWriter(bad, Storage.MCAP) as writer:
+        for topic, msgtype in reader.topics().items():
+            writer.add_topic(topic, msgtype)
+        seen: dict = {}
+        for m in reader.messages(reader.topics()):
+            k = seen[m.topic] = seen.get(m.topic, 0) + 1
+            if m.topic == '/desired_pose' and k == 10:
+                m.msg.pose.position.x = float('nan')
+            if m.topic == '/desired_pose' and k == 20:
+                m.msg.header.frame_id = 'world'
+            if m.topic == '/external_wrench' and k == 5:
+                m.msg.wrench.torque.z = float('inf')
+            if m.topic == '/desired_twist' and k == 30:
+                writer.write_raw(m.topic, m.time_ns, b'\x00\x01\x00\x00\x07')  # cut short
+                continue
+            writer.write(m.topic, m.time_ns, m.msg)
+    out = tmp_path / 'rejections.csv'
+    r = run_module('replay', bad, '--no-bag', '--rejections', out)
+    assert r.returncode == 0, r.stderr
+    stamp = [f'{START + (k - 1) / RATE:.9f}' for k in (5, 10, 20)]
+    assert 'rejected inputs: 4:' in r.stdout
+    assert (f'stamp {stamp[0]} s (/external_wrench): invalid_input: '
+            'external_wrench.wrench.torque.z = inf: not a finite number') in r.stdout
+    with open(out, newline='') as fh:
+        rows = list(csv.DictReader(fh))
+    assert [(row['stamp_s'], row['topic'], row['code']) for row in rows] == [
+        (stamp[0], '/external_wrench', 'invalid_input'),
+        (stamp[1], 'sample', 'invalid_input'),
+        (stamp[2], 'sample', 'unknown_frame_id'),
+        ('', '/desired_twist', rows[3]['code'])]
+    assert rows[1]['message'] == 'desired_pose.pose.position.x = nan: not a finite number'
+    assert "frame_id = 'world'" in rows[2]['message']
+    assert rows[3]['code'] and rows[3]['bag_time_s'] > rows[2]['bag_time_s']
+    samples_rejected = int(r.stdout.split('samples rejected')[1].split()[0])
+    wrenches_rejected = int(r.stdout.split('external wrenches rejected')[1].split()[0])
+    assert (samples_rejected, wrenches_rejected) == (3, 1)  # the bytes count as a sample's
+
+
+def test_trajectory_point_rejections_carry_the_point_stamp(tmp_path: Path) -> None:
+    """A bad point of a desired_trajectory chunk: its own time, not the message's."""
+    from pm5dyn_ros.offline.bagio import BagWriter, Storage
+    from pm5dyn_ros.offline.replay import replay, ReplayOptions, ReplayOutputs
+    src, bad = tmp_path / 'in', tmp_path / 'bad'
+    assert run_module('trajectory', src, '--case', 'a', '--rate', RATE, '--mode',
+                      'trajectory', '--chunk', 10).returncode == 0
+    with BagReader(src) as reader, BagWriter(bad, Storage.MCAP) as writer:
+        for topic, msgtype in reader.topics().items():
+            writer.add_topic(topic, msgtype)
+        n = 0
+        for m in reader.messages(reader.topics()):
+            if m.topic == '/desired_trajectory':
+                n += 1
+                if n == 3:
+                    m.msg.points[4].transforms[0].translation.z = 5.0  # outside the strokes
+            writer.write(m.topic, m.time_ns, m.msg)
+    summary = replay(bad, ReplayOptions(), ReplayOutputs())
+    rejected = summary.rejections
+    assert rejected.count == 1
+    (item,) = rejected.first
+    assert item.code == 'stroke_limit' and item.topic == '/desired_trajectory'
+    assert item.stamp_ns == int(round((START + (2 * 10 + 4) / RATE) * 1e9))
+
+
 @pytest.mark.parametrize('storage,chunk', [('mcap', 1), ('sqlite3', 1), ('mcap', 20),
                                            ('sqlite3', 20)])
 def test_trajectory_mode_round_trip_matches_batch_core(tmp_path: Path, storage: str,

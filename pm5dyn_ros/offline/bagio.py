@@ -113,8 +113,7 @@ def jazzy_typestore() -> 'Typestore':
 
 def prepare_output(path: Path, force: bool) -> None:
     """
-    Make ``path`` free for a new output file (CSV, plot, YAML, JSON), removing an old one
-    only when ``force``.
+    Make ``path`` free for a new output file (CSV, plot, YAML, JSON): remove it if ``force``.
 
     ``--force`` replaces only what the tool itself would write: a plain file (or a
     symbolic link, which is removed, not its target). A folder is never removed.

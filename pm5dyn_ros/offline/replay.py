@@ -44,8 +44,9 @@ from pm5dyn_ros.offline.bagio import Storage
 from pm5dyn_ros.offline.bagtopics import BagTopics
 from pm5dyn_ros.offline.csvout import CsvWriter
 from pm5dyn_ros.offline.plots import plot_forces, SeriesRecorder
+from pm5dyn_ros.offline.rejections import Rejections
 from pm5dyn_ros.offline.summary import ReplaySummary
-from pm5dyn_ros.pipeline import BatchOutcome, DynamicsProcessor, PipelineConfig
+from pm5dyn_ros.pipeline import BatchOutcome, Counters, DynamicsProcessor, PipelineConfig
 from pm5dyn_ros.pipeline import TrajectoryOutcome
 from pm5dyn_ros.pipeline.pairing import ACCEL, POSE, Sample, TWIST
 from pm5dyn_ros.pipeline.rules import result_rows
@@ -75,6 +76,7 @@ class ReplayOutputs:
     plot: Optional[Path] = None
     storage: Optional[Storage] = None   # None: the input bag's storage
     title: Optional[str] = None         # plot title; None: described from the wrench
+    rejections: Optional[Path] = None   # CSV of every rejected input (offline/rejections.py)
     force: bool = False
 
 
@@ -97,11 +99,12 @@ class _Sinks:
     """The open outputs of one replay, fed batch by batch."""
 
     def __init__(self, options: ReplayOptions, outputs: ReplayOutputs,
-                 bag: Optional[BagWriter], csv: Optional[CsvWriter], motion: bool,
-                 trajectory: bool) -> None:
+                 bag: Optional[BagWriter], csv: Optional[CsvWriter], rejections: Rejections,
+                 motion: bool, trajectory: bool) -> None:
         """Open the outputs: the three-topic outputs if ``motion``, trajectory ones if so."""
         self.bag = bag
         self.csv = csv
+        self.rejections = rejections
         self.series = SeriesRecorder() if outputs.plot is not None else None
         cfg = options.config
         self.encoder = cdr.OutputEncoder(cfg.joint_names, cfg.base_frame, cfg.constraint_joint)
@@ -116,6 +119,11 @@ class _Sinks:
 
     def write(self, outcome: BatchOutcome, times: np.ndarray, summary: ReplaySummary) -> None:
         """Write the accepted samples of one batch (bag times ``times``) everywhere."""
+        for r in outcome.rejections:
+            assert r.index is not None
+            self.rejections.add(int(outcome.times_ns[r.index]), int(times[r.index]), 'sample',
+                                r.code, r.message)
+        self.rejections.flush()
         good = outcome.good
         stamps, times, x = outcome.times_ns[good], times[good], outcome.x[good]
         res = result_rows(outcome.computed.result(), good)
@@ -127,6 +135,12 @@ class _Sinks:
     def write_trajectory(self, outcome: TrajectoryOutcome, messages: Messages, time_ns: int,
                          summary: ReplaySummary) -> None:
         """Write what the node publishes for one desired_trajectory message (bag time)."""
+        topic = self.topics[DESIRED_TRAJECTORY]
+        for r in outcome.rejections:
+            point = (outcome.point_times_ns[r.index] if r.index is not None
+                     and r.index < len(outcome.point_times_ns) else outcome.stamp_ns)
+            self.rejections.add(int(point), time_ns, topic, r.code, r.message)
+        self.rejections.flush()
         if not outcome.published:
             return
         if self.bag is not None:
@@ -197,7 +211,7 @@ def replay(in_bag: Path, options: ReplayOptions, outputs: ReplayOutputs,
     topics = options.topics
     if outputs.bag is not None:
         prepare_bag_output(outputs.bag, outputs.force)
-    for path in (outputs.csv, outputs.plot):
+    for path in (outputs.csv, outputs.plot, outputs.rejections):
         if path is not None:
             prepare_output(path, outputs.force)
     summary = ReplaySummary()
@@ -221,7 +235,10 @@ def replay(in_bag: Path, options: ReplayOptions, outputs: ReplayOutputs,
             bag = (stack.enter_context(BagWriter(outputs.bag, storage, force=outputs.force))
                    if outputs.bag else None)
             csv = stack.enter_context(CsvWriter(outputs.csv)) if outputs.csv else None
-            sinks = _Sinks(options, outputs, bag, csv, len(motion) == 3, trajectory)
+            rejections = stack.enter_context(Rejections(outputs.rejections))
+            summary.rejections = rejections
+            sinks = _Sinks(options, outputs, bag, csv, rejections, len(motion) == 3,
+                           trajectory)
             try:
                 _run(reader, wanted, options, summary, sinks, seen, total, progress)
             except CorruptBagError as exc:
@@ -253,14 +270,18 @@ def _run(reader: BagReader, wanted: Dict[str, str], options: ReplayOptions,
     pair, add_wrench, wrench_at = wire.pair, wire.add_wrench, processor.wrench_at
     samples, wrenches, times = pending.samples, pending.wrenches, pending.times
     chunk = options.chunk
+    counters = processor.counters
     try:
         for batch in reader.raw_batches(wanted):
             for topic, time_ns, data in batch:
                 counts[topic] += 1
                 kind = kinds.get(topic)
                 if kind is not None:
+                    noted = counters.rejections_noted
                     sample = pair(kind, data)
                     if sample is None:
+                        if counters.rejections_noted != noted:  # bytes that do not decode
+                            _note_last(sinks.rejections, counters, None, time_ns, topic)
                         continue
                     samples.append(sample)
                     wrenches.append(wrench_at(sample.stamp_ns))
@@ -273,6 +294,9 @@ def _run(reader: BagReader, wanted: Dict[str, str], options: ReplayOptions,
                     wrench = add_wrench(data)
                     if wrench is not None:
                         seen.add(wrench)
+                    else:
+                        _note_last(sinks.rejections, counters, _wrench_stamp(data), time_ns,
+                                   topic)
                 else:  # the trajectory topic
                     _trajectory(wire, sinks, summary, data, time_ns)
     finally:
@@ -290,7 +314,24 @@ def _trajectory(wire: WireProcessor, sinks: _Sinks, summary: ReplaySummary, data
     try:
         rows = cdr.decode_multidof_trajectory(data, processor.config.platform_joint)
     except cdr.CdrError as exc:
-        processor.reject_message(DESIRED_TRAJECTORY, exc.code, str(exc))
+        rejection = processor.reject_message(DESIRED_TRAJECTORY, exc.code, str(exc))
+        sinks.rejections.add(None, time_ns, sinks.topics[DESIRED_TRAJECTORY], rejection.code,
+                             rejection.message)
         return
     outcome = processor.add_trajectory(rows)
     sinks.write_trajectory(outcome, wire.trajectory_messages(outcome), time_ns, summary)
+
+
+def _note_last(rejections: Rejections, counters: Counters, stamp_ns: Optional[int],
+               time_ns: int, topic: str) -> None:
+    """Record the rejection the counters noted last (a wrench, or bytes that lie)."""
+    rejections.add(stamp_ns, time_ns, topic, counters.last_rejection_code,
+                   counters.last_rejection)
+
+
+def _wrench_stamp(data: bytes) -> Optional[int]:
+    """Return a rejected wrench's header stamp, None when its bytes do not decode."""
+    try:
+        return cdr.decode_wrench_stamped(data).stamp_ns
+    except cdr.CdrError:
+        return None

@@ -20,6 +20,7 @@ from typing import Dict, List, Optional, Tuple
 
 import numpy as np
 from pm5dyn_ros.core import DynamicsResult
+from pm5dyn_ros.offline.rejections import Rejections
 from pm5dyn_ros.pipeline import Counters, REJECTION_REASONS
 
 
@@ -50,6 +51,7 @@ class ReplaySummary:
     min_margin: Extreme = field(default_factory=Extreme)
     max_cond: Extreme = field(default_factory=Extreme)
     error: Optional[str] = None
+    rejections: Rejections = field(default_factory=Rejections)  # the rejected inputs
 
     @property
     def rejected_total(self) -> int:
@@ -104,15 +106,18 @@ class ReplaySummary:
             rows.append(('samples with expired wrench (zero used)', str(c.wrench_expired)))
         if c.computed and self.first_stamp_ns is not None:
             for k, peak in enumerate(self.force_peaks):
-                rows.append((f'peak |f{k + 1}|', f'{peak.value:.4f} N at {self._t(peak)}'))
-            rows.append(('peak |tau_c|', f'{self.tau_peak.value:.4f} N m at '
-                         f'{self._t(self.tau_peak)}'))
+                rows.append((f'peak |f{k + 1}|', f'{abs(peak.value):.4f} N (f{k + 1} = '
+                             f'{peak.value:+.4f} N) at {self._t(peak)}'))
+            rows.append(('peak |tau_c|', f'{abs(self.tau_peak.value):.4f} N m (tau_c = '
+                         f'{self.tau_peak.value:+.4f} N m) at {self._t(self.tau_peak)}'))
             rows.append(('smallest stroke margin', f'{self.min_margin.value:.6f} m (leg '
                          f'{self.min_margin.leg}) at {self._t(self.min_margin)}'))
             rows.append(('largest condition number', f'{self.max_cond.value:.4f} at '
                          f'{self._t(self.max_cond)}'))
         width = max(len(name) for name, _ in rows)
         lines = [f'{name:<{width}}  {value}'.rstrip() for name, value in rows]
+        if self.rejections.count:
+            lines.append(self.rejections.text())
         if self.error:
             lines.append(f'stopped early: {self.error}')
         return '\n'.join(lines)

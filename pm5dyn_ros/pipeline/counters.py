@@ -52,6 +52,8 @@ class Counters:
     last_min_stroke_margin: float = math.nan
     last_min_stroke_margin_leg: int = 0
     last_rejection: str = ''
+    last_rejection_code: str = ''
+    rejections_noted: int = 0         # every rejection (samples, points, wrenches, bytes)
     last_warning: str = ''
     compute_time_us: Tuple[float, float] = (math.nan, math.nan)     # p50, p99, samples
     trajectory_time_us: Tuple[float, float] = (math.nan, math.nan)  # p50, p99, messages
@@ -64,6 +66,8 @@ class Counters:
         """Count a rejected sample (or external wrench) by its code and keep its text."""
         self.count(self.wrench_rejected if wrench else self.rejected, code)
         self.last_rejection = message
+        self.last_rejection_code = code
+        self.rejections_noted += 1
 
     def note_geometry(self, margin: Sequence[float], cond: float) -> None:
         """Keep a computed sample's stroke margins (5) and condition number (finite ones)."""

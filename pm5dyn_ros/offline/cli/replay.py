@@ -47,6 +47,9 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument('--plot', type=Path, metavar='FILE.png', help='also draw the forces and '
                    'tau_c against time')
     p.add_argument('--title', help='plot title (default: describes the external wrench)')
+    p.add_argument('--rejections', type=Path, metavar='FILE.csv',
+                   help='also write every rejected input (stamp, topic, code, field, value '
+                   'and rule) to a CSV; the summary lists the first few')
     p.add_argument('--params', type=Path, metavar='pm5dyn.yaml',
                    help='ROS 2 parameters file of the model (default: the embedded model)')
     p.add_argument('--topics', action='append', default=[], metavar='NAME:=/TOPIC',
@@ -74,7 +77,7 @@ def main(argv: List[str]) -> int:
         bag = args.output or args.in_bag.with_name(args.in_bag.name + DEFAULT_SUFFIX)
     outputs = ReplayOutputs(bag=bag, csv=args.csv, plot=args.plot,
                             storage=Storage(args.storage) if args.storage else None,
-                            title=args.title, force=args.force)
+                            title=args.title, rejections=args.rejections, force=args.force)
     progress = Progress(sys.stderr, PROG)
     try:
         summary = replay(args.in_bag, options, outputs, progress.update)
@@ -86,7 +89,7 @@ def main(argv: List[str]) -> int:
         raise
     progress.close()
     print(summary.text())
-    written = [str(p) for p in (bag, args.csv, args.plot) if p is not None]
+    written = [str(p) for p in (bag, args.csv, args.plot, args.rejections) if p is not None]
     if written:
         print('wrote ' + ', '.join(written))
     return ExitCode.OK
