@@ -25,7 +25,7 @@ rules twice, timed per input in one run:
 
 Three inputs: a three-topic sample (wrench, pose, twist, accel in; four outputs), a
 one-point desired_trajectory message (two outputs), and 100-point chunks (per point).
-Goals (issue 12): three-topic <= 15 us p50, one point <= 12 us p50, chunk <= 1.5 us per
+Goals (docs/performance.md): three-topic <= 15 us p50, one point <= 12 us p50, chunk <= 1.5 us per
 point. Run: ``python3 benchmarks/bench_pipeline.py [samples]``. Not a test.
 """
 

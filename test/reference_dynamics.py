@@ -15,7 +15,7 @@
 Independent reference (test oracle) for the 4-UPS-UPU inverse dynamics.
 
 This module deliberately shares no code with ``pm5dyn_ros``. It follows the contract in
-``MECHANISM.md`` and computes, for one sample (x, xd, xdd):
+docs/model.md and computes, for one sample (x, xd, xdd):
 
 1. the kinematics of every body with exact first and second time derivatives, obtained by
    truncated Taylor ("jet") arithmetic: every quantity is carried as (value, d/dt, d2/dt2)
@@ -25,7 +25,7 @@ This module deliberately shares no code with ``pm5dyn_ros``. It follows the cont
 3. kinetic energy, its exact time derivative, the power of gravity and of the external
    wrench (for a power-balance check that is independent of the Newton-Euler solve).
 
-Conventions (spec sections 1-6): R = Rx(alpha) Ry(beta) Rz(gamma); P_k = p + R b_k;
+Conventions (docs/model.md §2-7, §12): R = Rx(alpha) Ry(beta) Rz(gamma); P_k = p + R b_k;
 d_k = P_k - A_k; leg 1 is the UPU leg, legs 2..5 are UPS legs; f_k > 0 extends leg k.
 Inertia lists are [Ixx, Iyy, Izz, Ixy, Ixz, Iyz], used directly as the entries of the
 symmetric inertia tensor (I[0, 1] = Ixy, ...), about the CoM in the body frame.
@@ -274,7 +274,7 @@ def load_reference_model(path: str) -> Dict[str, Any]:
 # Kinematics
 # --------------------------------------------------------------------------------------
 def _constraint(model: Dict[str, Any], p: Jet, al: Jet, be: Jet, ga: Jet) -> Jet:
-    """UPU constraint (R u5) . (u1 x d_1), spec section 3."""
+    """UPU constraint (R u5) . (u1 x d_1), docs/model.md §3."""
     rot = rot_xyz(al, be, ga)
     d1 = p + rot @ model['b'][0] - model['A'][0]
     return jdot(rot @ model['u5'], jcross(model['u1'], d1))
@@ -439,7 +439,7 @@ def reference_inverse_dynamics(model: Dict[str, Any], x: ArrayLike, xd: ArrayLik
                                xdd: ArrayLike, force_B: ArrayLike = (0.0, 0.0, 0.0),
                                moment_B: ArrayLike = (0.0, 0.0, 0.0)) -> Dict[str, Any]:
     """
-    Inverse dynamics of one sample by Newton-Euler of every body (spec sections 4-6).
+    Inverse dynamics of one sample by Newton-Euler of every body (docs/model.md §4-6).
 
     ``force_B`` / ``moment_B``: external wrench on the platform in {B}, moment about O_B.
     """
@@ -577,7 +577,7 @@ def reference_inverse_dynamics(model: Dict[str, Any], x: ArrayLike, xd: ArrayLik
 
 
 def paper_trajectory(t: float) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Paper trajectory (spec section 5): X = 0.15 cos 2t, Y = 0.15 sin 2t, Z = 0.98."""
+    """Paper trajectory (docs/model.md §12): X = 0.15 cos 2t, Y = 0.15 sin 2t, Z = 0.98."""
     c, s = np.cos(2.0 * t), np.sin(2.0 * t)
     x = np.array([0.15 * c, 0.15 * s, 0.98, 0.0, 0.0])
     xd = np.array([-0.3 * s, 0.3 * c, 0.0, 0.0, 0.0])

@@ -27,7 +27,7 @@ from pm5dyn_ros.paper import circle_trajectory, LOAD_CASES
 import pytest
 import reference_dynamics as rd
 
-# Spec MECHANISM.md section 7: case, t, f1..f5, tau_c.
+# The paper's example (docs/model.md §12): case, t, f1..f5, tau_c.
 SPEC_TABLE = [
     ('a', 0.0, (2391.7244, -1124.4047, 663.5404, 663.5404, -1124.4047), 0.0000),
     ('a', math.pi / 4, (1312.7650, 101.6677, 269.7688, 841.2423, -1003.7395), 45.0277),
@@ -46,7 +46,7 @@ def test_spec_worked_examples(model: Model, case, t, f_expected, tau_expected) -
 
 
 def test_paper_case_a_symmetry_at_t0(model: Model) -> None:
-    """At t = 0 of case (a): f2 = f5, f3 = f4 and tau_c = 0 (mirror symmetry, spec 2)."""
+    """At t = 0 of case (a): f2 = f5, f3 = f4, tau_c = 0 (mirror symmetry, docs/model.md §12)."""
     res = inverse_dynamics(model, *(a[0] for a in circle_trajectory(np.array([0.0]))))
     assert res.f[1] == pytest.approx(res.f[4], abs=1e-9)
     assert res.f[2] == pytest.approx(res.f[3], abs=1e-9)

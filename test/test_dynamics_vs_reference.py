@@ -12,7 +12,7 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 """
-The core against the independent Newton-Euler reference (spec 7).
+The core against the independent Newton-Euler reference (docs/model.md §12, docs/validation.md).
 
 The reference (test/reference_dynamics.py) shares no code with pm5dyn_ros: its own
 kinematics by Taylor-jet arithmetic, and a Newton-Euler solve of all 78 joint reactions.
@@ -75,7 +75,7 @@ def test_base_frame_wrench_agrees_with_reference(model: Model, ref_model: dict) 
 @pytest.mark.parametrize('case', ['a', 'b', 'c'])
 def test_paper_trajectory_agrees_with_reference(model: Model, ref_model: dict,
                                                 case: str) -> None:
-    """The paper's three load cases over one revolution (spec 5)."""
+    """The paper's three load cases over one revolution (docs/model.md §12)."""
     load = LOAD_CASES[case]
     t = np.linspace(0.0, math.pi, 25)
     xs, xds, xdds = circle_trajectory(t)
@@ -104,7 +104,7 @@ def test_power_balance(model: Model, ref_model: dict) -> None:
 
 
 def test_upu_moment_body_equilibrium(model: Model, ref_model: dict) -> None:
-    """M_1 . w = 0 exactly and M_1 . u2 = -d/dt(H_cross) . u2 (spec 6)."""
+    """M_1 . w = 0 exactly and M_1 . u2 = -d/dt(H_cross) . u2 (docs/model.md §6)."""
     for x, xd, xdd in random_valid_states(model, seed=4, count=60):
         res = inverse_dynamics(model, x, xd, xdd)
         ref = rd.reference_inverse_dynamics(ref_model, x, xd, xdd)

@@ -11,7 +11,7 @@
 # WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
 # See the License for the specific language governing permissions and
 # limitations under the License.
-"""Exact kinematics against central finite differences (spec 3: no FD in the code)."""
+"""Exact kinematics against central finite differences (docs/model.md §3: no FD in the code)."""
 
 import math
 
@@ -44,7 +44,7 @@ def test_gamma_and_leg_derivatives_match_finite_differences(model: Model) -> Non
 
 
 def test_gamma_satisfies_constraint(model: Model) -> None:
-    """(R u5) . (u1 x d_1) = 0 at the solved gamma, with |gamma| < pi/2 (spec 3)."""
+    """(R u5) . (u1 x d_1) = 0 at the solved gamma, with |gamma| < pi/2 (docs/model.md §3)."""
     u1 = np.array(model.upu_base_axis)
     u5 = np.array(model.upu_platform_axis)
     for x, xd, xdd in random_valid_states(model, seed=12, count=100):
@@ -126,7 +126,7 @@ def test_task_from_platform_inverts_platform_motion(model: Model) -> None:
 
 
 def test_paper_trajectory_has_gamma_zero(model: Model) -> None:
-    """On the paper's trajectory gamma, its rate and acceleration vanish (spec 3)."""
+    """On the paper's trajectory gamma, its rate and acceleration vanish (docs/model.md §3)."""
     from pm5dyn_ros.paper import circle_trajectory
     from pm5dyn_ros.core import inverse_dynamics_batch
     res = inverse_dynamics_batch(model, *circle_trajectory(np.linspace(0, math.pi, 200)))

@@ -73,7 +73,7 @@ def test_config_file_and_readme_tables_are_generated_from_the_tables() -> None:
 
 
 def test_default_is_the_spec_machine() -> None:
-    """Spot checks of spec sections 2-4."""
+    """Spot checks of the defaults of docs/model.md §12."""
     m = default_model()
     assert m.base_joints[1] == pytest.approx((0.55 * math.cos(math.radians(72)),
                                               0.55 * math.sin(math.radians(72)), 0.0))

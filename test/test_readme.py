@@ -64,7 +64,7 @@ def test_every_cli_option_is_in_the_readme_tables() -> None:
 
 
 def test_library_example_runs() -> None:
-    """The README's Python example runs and gives the spec's t = 0 forces."""
+    """The README's Python example runs and gives the paper's t = 0 forces (docs/model.md §12)."""
     code = re.findall(r'```python\n(.*?)\n```', _read('README.md'), flags=re.S)[0]
     scope: dict = {}
     exec(compile(code, 'README.md', 'exec'), scope)  # noqa: S102 - our own README

@@ -30,7 +30,7 @@ LOAD_B = ((-312.16, 156.09, -249.74), (60.438, -124.864, 2.497))
 LOAD_C = ((0.0, 0.0, 0.0), (0.0, 0.0, 100.0))
 NO_LOAD = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
 
-# Spec MECHANISM.md section 7: (load, t, f1..f5, tau_c).
+# The paper's example (docs/model.md §12): (load, t, f1..f5, tau_c).
 SPEC_TABLE = [
     (NO_LOAD, 0.0, (2391.7244, -1124.4047, 663.5404, 663.5404, -1124.4047), 0.0000),
     (NO_LOAD, np.pi / 4, (1312.7650, 101.6677, 269.7688, 841.2423, -1003.7395), 45.0277),
@@ -65,7 +65,7 @@ GENERIC_LOAD = ((40.0, -25.0, 60.0), (-8.0, 12.0, 15.0))
 @pytest.mark.parametrize('load, t, f_ref, tau_ref', SPEC_TABLE)
 def test_spec_worked_examples(model: Dict[str, Any], load: Any, t: float,
                               f_ref: Tuple[float, ...], tau_ref: float) -> None:
-    """Reproduce the spec section 7 table to its 4 decimals."""
+    """Reproduce the paper's example table to its 4 decimals."""
     r = rd.reference_inverse_dynamics(model, *rd.paper_trajectory(t), *load)
     np.testing.assert_allclose(r['f'], f_ref, rtol=0.0, atol=1e-4)
     assert r['tau_c'] == pytest.approx(tau_ref, abs=1e-4)
@@ -111,7 +111,7 @@ def test_linear_system_square_full_rank(model: Dict[str, Any], t: float) -> None
 
 
 def test_reject_non_axisymmetric_ups_leg() -> None:
-    """A UPS leg body with Ixx != Iyy is rejected (no-spin convention, spec 4)."""
+    """A UPS leg body with Ixx != Iyy is rejected (no-spin convention, docs/model.md §4)."""
     import yaml
     with open(CONFIG, 'r', encoding='utf-8') as fh:
         raw = yaml.safe_load(fh)['dynamics_node']['ros__parameters']['model']

@@ -18,7 +18,8 @@ Measure the core's agreement with the independent reference (docs/validation.md)
 
 Prints the worst relative differences of f, tau_c and M_1 against the Newton-Euler
 reference over random valid states with random wrenches and over the paper's three load
-cases, the power-balance residual, the body-equilibrium identities and the spec's table.
+cases, the power-balance residual, the body-equilibrium identities and the paper's example
+(docs/model.md §12).
 """
 
 import argparse
@@ -88,7 +89,7 @@ def main() -> None:
                        ('M1.w', '|M_1 . w| / moment scale'),
                        ('M1.u2', '|M_1 . u2 + dH/dt . u2| / moment scale')):
         print(f'  {label:45s} {worst[key]:.2e}')
-    print('spec section 7 table:')
+    print("the paper's example (docs/model.md §12):")
     for case, tt in (('a', 0.0), ('a', math.pi / 4), ('b', math.pi / 4)):
         load = LOAD_CASES[case]
         x, xd, xdd = (a[0] for a in circle_trajectory(np.array([tt])))

@@ -14,9 +14,10 @@
 """
 Encoders: numbers straight to serialized (CDR, little-endian) ROS 2 messages.
 
-``OutputEncoder`` writes the node's output messages byte for byte as rosbags'
-``serialize_cdr`` writes the objects ``messages.OutputBuilder`` builds (the tests check
-every byte); the ``encode_*`` functions and ``MultiDofEncoder`` write the input messages.
+``OutputEncoder`` (in ``cdr_output.py``, from the layouts here) writes the node's output
+messages byte for byte as rosbags' ``serialize_cdr`` writes the objects
+``builders.OutputBuilder`` builds (the tests check every byte); the ``encode_*`` functions
+and ``MultiDofEncoder`` write the input messages.
 Nothing here needs rosbags or rclpy: each message is laid out once (``Template``) into
 constant pieces and the offsets of its numbers, and a call joins the pieces with the
 numbers (``struct`` / ``ndarray.tobytes``); a trajectory's points after the first have a

@@ -393,7 +393,7 @@ static void solve_sample(const double *P, const double *in, double *out) {
   }
   double f_rigid[5];
   double cond = solve_transposed(jac, q, f_rigid);
-  /* Platform equilibrium about P_1 gives M_1 (spec 6). */
+  /* Platform equilibrium about P_1 gives M_1 (docs/model.md §6). */
   vec3 r1 = legs[0].r;
   vec3 m1 = vsub(vcross(r1, wf), wm);
   for (int k = 1; k < NUM_LEGS; ++k) {

@@ -11,4 +11,10 @@
 # WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
 # See the License for the specific language governing permissions and
 # limitations under the License.
-"""The command-line tools: ``pm5dyn-paper``, ``pm5dyn-trajectory``, ``pm5dyn-replay``."""
+"""
+The command-line tools, one module each (docs/offline.md).
+
+``pm5dyn-paper`` (``paper``), ``pm5dyn-trajectory`` (``trajectory``), ``pm5dyn-replay``
+(``replay``), ``pm5dyn-identify`` (``identify``), ``pm5dyn-closedloop`` (``closedloop``);
+``common`` holds their exit codes and shared options.
+"""
