@@ -14,8 +14,10 @@
 """
 Launch the dynamics node with a params file, a namespace and the forces remap.
 
-``ros2 launch pm5dyn_ros dynamics.launch.py forces_topic:=/effort_controller/commands``
-feeds a ros2_control forward-command / joint-group-effort controller directly.
+``forces_topic`` remaps feedforward/forces for a consumer that adds the feedforward to
+its own position feedback. Never remap it onto an effort controller's ``~/commands`` alone:
+that drives the machine with no position feedback (README, "Feeding a ros2_control
+controller": a joint_trajectory_controller with effort, or ``pd_node``).
 """
 
 import os
@@ -37,8 +39,8 @@ def generate_launch_description() -> LaunchDescription:
         DeclareLaunchArgument('namespace', default_value='',
                               description='namespace of the node and its relative topics'),
         DeclareLaunchArgument('forces_topic', default_value='feedforward/forces',
-                              description='remap of feedforward/forces, e.g. '
-                                          '/<controller>/commands'),
+                              description='remap of feedforward/forces, for a consumer '
+                                          'that adds it to position feedback'),
         DeclareLaunchArgument('log_level', default_value='info',
                               description='log level of the node'),
         DeclareLaunchArgument('use_sim_time', default_value='false',
