@@ -61,9 +61,23 @@ def circle_trajectory(t: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray
     return x, xd, xdd
 
 
+#: The most samples ``sample_times`` makes: 400 MB of times, 14 h at 1 kHz.
+MAX_SAMPLES = 50_000_000
+
+
 def sample_times(rate_hz: float, duration: float = DURATION) -> np.ndarray:
-    """Return the sample times 0, 1/rate, ... up to and including ``duration``."""
-    if not rate_hz > 0.0 or not duration >= 0.0:
-        raise ValueError(f'rate must be > 0 and duration >= 0 (got {rate_hz}, {duration})')
+    """
+    Return the sample times 0, 1/rate, ... up to and including ``duration``.
+
+    ValueError for a rate that is not > 0 and finite, a duration that is not >= 0 and
+    finite, or more than ``MAX_SAMPLES`` samples (a mistyped rate would exhaust memory).
+    """
+    if not (rate_hz > 0.0 and math.isfinite(rate_hz)) \
+            or not (duration >= 0.0 and math.isfinite(duration)):
+        raise ValueError(f'rate must be > 0 and duration >= 0, both finite (got {rate_hz}, '
+                         f'{duration})')
     n = int(math.floor(duration * rate_hz + 1e-9)) + 1
+    if n > MAX_SAMPLES:
+        raise ValueError(f'rate {rate_hz:g} Hz over {duration:g} s is {n:.3g} samples; at most '
+                         f'{MAX_SAMPLES:.0e} (about 14 h at 1 kHz) are made at once')
     return np.arange(n) / rate_hz

@@ -206,6 +206,21 @@ def test_trajectory_point_rejections_carry_the_point_stamp(tmp_path: Path) -> No
     assert item.stamp_ns == int(round((START + (2 * 10 + 4) / RATE) * 1e9))
 
 
+def test_a_long_chunk_keeps_its_load_on_every_point(tmp_path: Path) -> None:
+    """Chunks of 500 points at 1 kHz (0.5 s, five wrench timeouts): no point loses the load."""
+    from pm5dyn_ros.offline.replay import replay, ReplayOptions, ReplayOutputs
+    chunked, topics = tmp_path / 'chunked', tmp_path / 'topics'
+    assert run_module('trajectory', chunked, '--case', 'b', '--mode', 'trajectory',
+                      '--chunk', 500, '--duration', 1.2).returncode == 0
+    assert run_module('trajectory', topics, '--case', 'b', '--duration', 1.2).returncode == 0
+    a = replay(chunked, ReplayOptions(), ReplayOutputs(csv=tmp_path / 'a.csv'))
+    b = replay(topics, ReplayOptions(), ReplayOutputs(csv=tmp_path / 'b.csv'))
+    assert a.counts.wrench_expired == 0 and a.counts.computed == b.counts.computed == 1201
+    fa = np.loadtxt(tmp_path / 'a.csv', delimiter=',', skiprows=1)
+    fb = np.loadtxt(tmp_path / 'b.csv', delimiter=',', skiprows=1)
+    np.testing.assert_allclose(fa, fb, rtol=0, atol=1e-9)
+
+
 @pytest.mark.parametrize('storage,chunk', [('mcap', 1), ('sqlite3', 1), ('mcap', 20),
                                            ('sqlite3', 20)])
 def test_trajectory_mode_round_trip_matches_batch_core(tmp_path: Path, storage: str,

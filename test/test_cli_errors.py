@@ -168,6 +168,28 @@ def test_trajectory_errors(tmp_path: Path) -> None:
                      '--rate', 10), ExitCode.OK)
 
 
+def test_contradicting_or_ignored_options_are_refused(tmp_path: Path, good_bag: Path) -> None:
+    """An option that would be silently ignored, or a rate that would exhaust memory."""
+    check(run_module('replay', good_bag, '--no-bag', '-o', tmp_path / 'x'), ExitCode.USAGE,
+          'contradict')
+    check(run_module('trajectory', tmp_path / 'b', '--case', 'a', '--noise', '5'),
+          ExitCode.USAGE, '--noise 5 acts on the measured forces: give --measured')
+    check(run_module('trajectory', tmp_path / 'b', '--case', 'a', '--rate', '1e9'),
+          ExitCode.USAGE, 'samples; at most')
+    check(run_module('trajectory', tmp_path / 'b', '--case', 'a', '--mode', 'trajectory',
+                     '--chunk', '9000'), ExitCode.USAGE, 'use a chunk of at most 6400')
+    check(run_module('closedloop', '--out', tmp_path / 'c', '--dt', '1e-9'), ExitCode.USAGE,
+          'samples; at most')
+    assert not (tmp_path / 'b').exists() and not (tmp_path / 'c').exists()
+
+
+def test_outputs_in_missing_folders_are_made(tmp_path: Path, good_bag: Path) -> None:
+    csv, plot = tmp_path / 'a' / 'b' / 'o.csv', tmp_path / 'c' / 'o.png'
+    assert run_module('replay', good_bag, '--no-bag', '--csv', csv, '--plot',
+                      plot).returncode == 0
+    assert csv.read_text().startswith('stamp_s,') and plot.read_bytes()[:4] == b'\x89PNG'
+
+
 def test_paper_errors(tmp_path: Path) -> None:
     check(run_module('paper', '--out', tmp_path, '--cases', 'ax'), ExitCode.USAGE,
           "unknown load case(s) 'x'")

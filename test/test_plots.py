@@ -93,3 +93,42 @@ def test_series_recorder_is_bounded_and_even() -> None:
     assert len(np.unique(np.diff(t))) == 1 and t[0] == 0.0
     np.testing.assert_array_equal(f[:, 4], t)
     np.testing.assert_array_equal(tau, -t)
+
+
+def test_a_long_title_is_wrapped_inside_the_figure(tmp_path: Path) -> None:
+    """The replay's default title (a long wrench description) is never clipped."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    from pm5dyn_ros.offline.plots import wrapped_title
+    title = ('pm5dyn replay of a_bag_with_a_long_name: external wrench F = (-312.16, '
+             '156.09, -249.74) N, M = (60.438, -124.864, 2.497) N m in platform')
+    text = wrapped_title(title)
+    assert '\n' in text and text.replace('\n', ' ') == title
+    fig = Figure(figsize=FIGSIZE, dpi=DPI)
+    canvas = FigureCanvasAgg(fig)
+    shown = fig.suptitle(text)
+    canvas.draw()
+    box = shown.get_window_extent(canvas.get_renderer())
+    assert 0 <= box.x0 and box.x1 <= FIGSIZE[0] * DPI and box.y1 <= FIGSIZE[1] * DPI
+
+
+@pytest.mark.parametrize('suffix,magic', [('.png', b'\x89PNG'), ('.jpg', b'\xff\xd8\xff'),
+                                          ('.svg', b'<?xml'), ('.pdf', b'%PDF')])
+def test_the_plot_format_follows_the_suffix(tmp_path: Path, suffix: str, magic: bytes) -> None:
+    from pm5dyn_ros.offline.plots import plot_forces
+    path = tmp_path / 'deep' / f'forces{suffix}'  # the folder is made
+    from pm5dyn_ros.offline.bagio import prepare_output
+    prepare_output(path, force=False)
+    t = np.linspace(0.0, 1.0, 50)
+    plot_forces(path, t, np.ones((50, 5)), t, 'title')
+    assert path.read_bytes().startswith(magic)
+
+
+def test_an_unknown_plot_format_is_refused_before_computing(tmp_path: Path) -> None:
+    from pm5dyn_ros.offline.cli.common import ExitCode
+    bag = tmp_path / 'in'
+    assert run_module('trajectory', bag, '--case', 'a', '--rate', 20).returncode == 0
+    r = run_module('replay', bag, '--no-bag', '--csv', tmp_path / 'o.csv', '--plot',
+                   tmp_path / 'o.gif')
+    assert r.returncode == ExitCode.OUTPUT and "unknown image format '.gif'" in r.stderr
+    assert not (tmp_path / 'o.csv').exists()  # nothing was computed or written

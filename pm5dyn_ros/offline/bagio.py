@@ -102,7 +102,7 @@ class MessageTypeError(BagError):
 
 
 class OutputExistsError(BagError):
-    """An output path exists and overwriting was not allowed (or is unsafe)."""
+    """An output exists (and may not be replaced), or cannot be made where asked."""
 
 
 def jazzy_typestore() -> 'Typestore':
@@ -116,14 +116,19 @@ def prepare_output(path: Path, force: bool) -> None:
     Make ``path`` free for a new output file (CSV, plot, YAML, JSON): remove it if ``force``.
 
     ``--force`` replaces only what the tool itself would write: a plain file (or a
-    symbolic link, which is removed, not its target). A folder is never removed.
+    symbolic link, which is removed, not its target). A folder is never removed. The
+    file's folder is made when missing, so a bad path fails before any computing.
     """
-    if not _exists(path, force):
-        return
-    if path.is_dir() and not path.is_symlink():
-        raise OutputExistsError(f'output {str(path)!r} is a folder, not a file; not removing '
-                                'it even with --force')
-    path.unlink()
+    if _exists(path, force):
+        if path.is_dir() and not path.is_symlink():
+            raise OutputExistsError(f'output {str(path)!r} is a folder, not a file; not '
+                                    'removing it even with --force')
+        path.unlink()
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputExistsError(f'cannot write {str(path)!r}: its folder cannot be made '
+                                f'({_reason(exc)})') from exc
 
 
 def prepare_bag_output(path: Path, force: bool) -> None:

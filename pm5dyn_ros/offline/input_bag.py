@@ -24,10 +24,13 @@ forces a given (true) model needs for the motion and the load, plus Gaussian noi
 Mode ``topics``: each sample time t gets a WrenchStamped (the load case, in the platform
 frame), then the PoseStamped, TwistStamped and AccelStamped of the commanded platform
 motion, all stamped ``start + t`` and written at that bag time. Mode ``trajectory``: every
-``chunk`` samples are one WrenchStamped and one MultiDOFJointTrajectory on
-``desired_trajectory`` (``builders.task_trajectory_message``), both stamped with the
-chunk's first sample and written at that bag time, point j with time_from_start = its
-sample's stamp minus that (as the live ``trajectory_publisher`` sends them). The platform
+``chunk`` samples are one MultiDOFJointTrajectory on ``desired_trajectory``
+(``builders.task_trajectory_message``), stamped with the chunk's first sample and written
+at that bag time, point j with time_from_start = its sample's stamp minus that (as the
+live ``trajectory_publisher`` sends them). Before it come the chunk's WrenchStamped: one
+stamped at its first sample and, for a chunk longer than the node's ``wrench_timeout``,
+one more every ``wrench_timeout`` of points (``_wrench_spacing``), so no point's load
+expires. The platform
 motion is the core's: gamma and its rates from the UPU constraint, the twist and
 acceleration from the task rates (``platform_rows_from_task``), so the node's projection recovers
 the task state exactly.
@@ -36,6 +39,7 @@ the task state exactly.
 from __future__ import annotations
 
 from dataclasses import dataclass
+import math
 from pathlib import Path
 from typing import Callable, Optional, Sequence, Tuple
 
@@ -53,6 +57,7 @@ from pm5dyn_ros.offline.bagio import BagWriter, Storage
 from pm5dyn_ros.offline.bagtopics import BagTopics
 from pm5dyn_ros.paper import circle_trajectory, DURATION, LOAD_CASES, sample_times
 from pm5dyn_ros.pipeline import PipelineConfig
+from pm5dyn_ros.pipeline.wrench import DEFAULT_HISTORY
 
 #: Default stamp of the first sample (s); a zero stamp means "unset" to many ROS tools.
 DEFAULT_START = 1.0
@@ -124,6 +129,7 @@ def write_trajectory_bag(path: Path, options: TrajectoryOptions,
     if options.mode == 'topics' and options.chunk != 1:
         raise TrajectoryError(f'chunk ({options.chunk}) needs mode trajectory: the three '
                               'topics carry one sample per message')
+    _wrench_spacing(options)  # refuses a chunk whose load the node could not apply
     if measured is not None and not (np.isfinite(measured.noise) and measured.noise >= 0.0):
         raise TrajectoryError(f'noise must be a finite force >= 0 N, got {measured.noise}')
     topics = topics or BagTopics()
@@ -173,17 +179,40 @@ def _write_topics(bag: BagWriter, types: MessageTypes, model: Model,
             bag.write(name, stamp, msg)
 
 
+def _wrench_spacing(options: TrajectoryOptions) -> int:
+    """
+    Return every how many points of a chunk an external wrench is stamped.
+
+    The node applies a wrench to a point for ``wrench_timeout`` (default 0.1 s) after its
+    stamp, and keeps ``WrenchTracker.history`` wrenches stamped ahead. So a chunk longer
+    than the timeout carries one wrench per ``timeout * rate`` points, all written before
+    its message; a chunk that would need more than the history holds is refused.
+    """
+    timeout = PipelineConfig.wrench_timeout
+    every = max(1, int(math.floor(timeout * options.rate + 1e-9)))
+    needed = -(-options.chunk // every)
+    if options.mode == 'trajectory' and needed > DEFAULT_HISTORY:
+        raise TrajectoryError(
+            f'chunk {options.chunk} spans {options.chunk / options.rate:g} s: its constant '
+            f'load needs a wrench every {timeout:g} s (the wrench_timeout of the node), '
+            f'{needed} per message, and the node keeps {DEFAULT_HISTORY} ahead; use a '
+            f'chunk of at most {DEFAULT_HISTORY * every} samples')
+    return every
+
+
 def _write_trajectory(bag: BagWriter, types: MessageTypes, model: Model,
                       topics: BagTopics, options: TrajectoryOptions, stamps: np.ndarray,
                       states: Tuple[np.ndarray, np.ndarray, np.ndarray]) -> None:
     """Write the samples as desired_trajectory messages of ``chunk`` points."""
     load = LOAD_CASES[options.case]
     x, xd, xdd = states
+    every = _wrench_spacing(options)
     for first in range(0, stamps.size, options.chunk):
         part = slice(first, first + options.chunk)
         stamp = int(stamps[first])
-        bag.write(topics[EXTERNAL_WRENCH], stamp, builders.wrench_message(
-            types, stamp, options.platform_frame, load.force, load.moment))
+        for k in range(first, min(first + options.chunk, stamps.size), every):
+            bag.write(topics[EXTERNAL_WRENCH], stamp, builders.wrench_message(
+                types, int(stamps[k]), options.platform_frame, load.force, load.moment))
         bag.write(topics[DESIRED_TRAJECTORY], stamp, builders.task_trajectory_message(
             types, model, stamp, options.base_frame, options.platform_joint,
             stamps[part] - stamp, x[part], xd[part], xdd[part]))

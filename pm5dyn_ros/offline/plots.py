@@ -15,15 +15,17 @@
 Figures like the paper's Fig. 3: the five actuator forces and tau_c against time.
 
 Rendering uses matplotlib's Agg backend on a private Figure (no pyplot state, no
-display needed). ``SeriesRecorder`` keeps a bounded, evenly decimated copy of a long
-replay for plotting.
+display needed). The file's suffix chooses the format (``FORMATS``: PNG, SVG, PDF, JPEG),
+checked before any computing (``plot_format``); a long title is wrapped, never clipped.
+``SeriesRecorder`` keeps a bounded, evenly decimated copy of a long replay for plotting.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import List
+import textwrap
+from typing import Any, Dict, List, Optional
 
 import numpy as np
 from pm5dyn_ros.core import Pm5dynError
@@ -33,6 +35,14 @@ FIGSIZE = (10.0, 7.0)
 DPI = 100
 #: At most this many points per curve are kept by ``SeriesRecorder``.
 MAX_POINTS = 20000
+#: Plot formats by file suffix (matplotlib writes JPEG through Pillow, its dependency).
+FORMATS = {'.png': 'png', '.svg': 'svg', '.pdf': 'pdf', '.jpg': 'jpeg', '.jpeg': 'jpeg'}
+#: Metadata that would make the same figure give different bytes (dates, versions): none.
+_METADATA: Dict[str, Optional[Dict[str, Any]]] = {
+    'png': {'Software': None}, 'svg': {'Date': None},
+    'pdf': {'CreationDate': None, 'Producer': None, 'Creator': None}, 'jpeg': None}
+#: Characters per title line (the figure is 10 inches wide).
+TITLE_WIDTH = 95
 
 
 class PlotError(Pm5dynError, RuntimeError):
@@ -76,9 +86,33 @@ class SeriesRecorder:
         return np.concatenate(self._t), np.concatenate(self._f), np.concatenate(self._tau)
 
 
+def plot_format(path: Path) -> str:
+    """Return the format of a plot file from its suffix; PlotError for any other."""
+    fmt = FORMATS.get(Path(path).suffix.lower())
+    if fmt is None:
+        raise PlotError(f'plot {str(path)!r}: unknown image format '
+                        f'{Path(path).suffix or "(no suffix)"!r}; use one of '
+                        + ', '.join(sorted(FORMATS)))
+    return fmt
+
+
+def save_figure(fig: Any, path: Path) -> None:
+    """Save a matplotlib Figure in the format of ``path``'s suffix, without dates."""
+    fmt = plot_format(path)
+    try:
+        fig.savefig(str(path), format=fmt, metadata=_METADATA[fmt])
+    except (OSError, ValueError) as exc:
+        raise PlotError(f'cannot write plot {str(path)!r}: {exc}')
+
+
+def wrapped_title(title: str) -> str:
+    """Return ``title`` broken into lines of at most ``TITLE_WIDTH`` characters."""
+    return '\n'.join(textwrap.wrap(title, TITLE_WIDTH)) or title
+
+
 def plot_forces(path: Path, t: np.ndarray, f: np.ndarray, tau_c: np.ndarray,
                 title: str) -> None:
-    """Draw forces (top panel) and tau_c (bottom panel) against t and save a PNG."""
+    """Draw forces (top panel) and tau_c (bottom panel) against t and save the file."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -99,9 +133,9 @@ def plot_forces(path: Path, t: np.ndarray, f: np.ndarray, tau_c: np.ndarray,
     ax_t.legend(loc='upper left', bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
     if len(t):
         ax_t.set_xlim(float(t[0]), float(t[-1]))
-    fig.suptitle(title)
-    fig.subplots_adjust(left=0.09, right=0.86, top=0.92, bottom=0.08, hspace=0.08)
-    try:
-        fig.savefig(str(path), format='png', metadata={'Software': None})
-    except (OSError, ValueError) as exc:
-        raise PlotError(f'cannot write plot {str(path)!r}: {exc}')
+    text = wrapped_title(title)
+    fig.suptitle(text)
+    lines = text.count('\n') + 1  # room for the title: 0.3 inch a line
+    fig.subplots_adjust(left=0.09, right=0.86, top=1.0 - (0.25 + 0.3 * lines) / FIGSIZE[1],
+                        bottom=0.08, hspace=0.08)
+    save_figure(fig, path)

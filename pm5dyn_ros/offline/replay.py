@@ -43,7 +43,7 @@ from pm5dyn_ros.offline.bagio import (
 from pm5dyn_ros.offline.bagio import Storage
 from pm5dyn_ros.offline.bagtopics import BagTopics
 from pm5dyn_ros.offline.csvout import CsvWriter
-from pm5dyn_ros.offline.plots import plot_forces, SeriesRecorder
+from pm5dyn_ros.offline.plots import plot_forces, plot_format, SeriesRecorder
 from pm5dyn_ros.offline.rejections import Rejections
 from pm5dyn_ros.offline.summary import ReplaySummary
 from pm5dyn_ros.pipeline import BatchOutcome, Counters, DynamicsProcessor, PipelineConfig
@@ -211,6 +211,8 @@ def replay(in_bag: Path, options: ReplayOptions, outputs: ReplayOutputs,
     topics = options.topics
     if outputs.bag is not None:
         prepare_bag_output(outputs.bag, outputs.force)
+    if outputs.plot is not None:
+        plot_format(outputs.plot)  # a wrong suffix fails now, not after the computing
     for path in (outputs.csv, outputs.plot, outputs.rejections):
         if path is not None:
             prepare_output(path, outputs.force)

@@ -108,6 +108,10 @@ class WrenchBatch:
         return cls(force, moment, in_platform, expired, stamps, ages)
 
 
+#: Wrenches stamped ahead of the samples that a tracker keeps, by default.
+DEFAULT_HISTORY = 64
+
+
 class WrenchTracker:
     """
     Keep recent external wrenches and pick the one that applies at a stamp.
@@ -115,7 +119,7 @@ class WrenchTracker:
     ``history`` bounds how many wrenches stamped ahead of the samples are kept.
     """
 
-    def __init__(self, timeout_ns: int, history: int = 64) -> None:
+    def __init__(self, timeout_ns: int, history: int = DEFAULT_HISTORY) -> None:
         """Create an empty tracker (timeout_ns >= 0, history >= 1)."""
         if timeout_ns < 0:
             raise ValueError(f'timeout_ns must be >= 0, got {timeout_ns}')

@@ -247,7 +247,10 @@ def run_study(out_dir: Union[str, Path], cases: str = 'abc',
     wrong = [(spec.label(s), perturbed_model(true_model, s, spec.com)) for s in spec.scales]
     feedforwards: List[Tuple[str, Optional[Model]]] = [('pd', None), ('pd+ff', true_model)]
     feedforwards += wrong
-    t = sample_times(1.0 / dt, duration)
+    try:
+        t = sample_times(1.0 / dt, duration)
+    except ValueError as exc:
+        raise StudyError(f'--dt {dt:g} s over {duration:g} s: {exc}') from exc
     x, xd, xdd = circle_trajectory(t)
     runs: List[Run] = []
     started = time.perf_counter()

@@ -126,6 +126,8 @@ def main(argv: List[str]) -> int:
     except StudyOutputError as exc:
         sys.stderr.write(f'{PROG}: error: {exc}\n')
         return ExitCode.OUTPUT
+    except StudyError as exc:
+        p.error(str(exc))
     timing = summary['timing']
     print(f'{len(summary["runs"])} runs, {timing["steps"]} steps in '  # type: ignore
           f'{timing["wall_time_s"]:.1f} s (real-time factor '  # type: ignore

@@ -45,7 +45,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument('--no-bag', action='store_true', help='write no output bag')
     p.add_argument('--csv', type=Path, metavar='FILE', help='also write a CSV of the samples')
     p.add_argument('--plot', type=Path, metavar='FILE.png', help='also draw the forces and '
-                   'tau_c against time')
+                   'tau_c against time (.png, .svg, .pdf or .jpg)')
     p.add_argument('--title', help='plot title (default: describes the external wrench)')
     p.add_argument('--rejections', type=Path, metavar='FILE.csv',
                    help='also write every rejected input (stamp, topic, code, field, value '
@@ -68,6 +68,8 @@ def main(argv: List[str]) -> int:
     """Parse ``argv``, replay the bag and print the summary."""
     p = parser()
     args = p.parse_args(argv)
+    if args.no_bag and args.output is not None:
+        p.error(f'-o/--output {args.output} and --no-bag contradict each other: drop one')
     config = pairing_config(p, args, strict_yaw=args.strict_yaw)
     model = model_from_yaml(args.params) if args.params else default_model()
     options = ReplayOptions(model=model, topics=BagTopics().remapped(args.topics),

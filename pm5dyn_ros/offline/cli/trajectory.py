@@ -96,6 +96,9 @@ def main(argv: List[str]) -> int:
     args = p.parse_args(argv)
     if args.case is None and not args.excitation:
         p.error('the following arguments are required: --case (or give --excitation)')
+    if args.noise and args.measured is None:
+        p.error(f'--noise {args.noise:g} acts on the measured forces: give --measured '
+                'TRUE.yaml too (or drop --noise)')
     case = args.case or 'a'
     model = model_from_yaml(args.params) if args.params else default_model()
     motion: Motion = circle_trajectory
