@@ -128,6 +128,20 @@ def test_runtime_parameter_change_accepted_and_refused(ros):
     assert result.successful and node.processor.config.strict_yaw
 
 
+def test_integers_are_taken_for_double_parameters(ros):
+    """mass 150 (an integer, as YAML and ros2 param set give it) is 150.0, as in the library."""
+    node, _, _ = ros
+    result = node.set_parameters([Parameter('model.platform.mass', value=150)])[0]
+    assert result.successful, result.reason
+    assert node.processor.model.platform.mass == 150.0
+    assert node.get_parameter('model.platform.mass').type_ is Parameter.Type.DOUBLE
+    result = node.set_parameters([Parameter('model.upu_piston.inertia',
+                                            value=[1, 1, 0, 0, 0, 0])])[0]
+    assert not result.successful and 'model.upu_piston.inertia' in result.reason  # checked
+    result = node.set_parameters([Parameter('model.platform.mass', value=-2)])[0]
+    assert not result.successful and 'must be > 0' in result.reason
+
+
 def test_descriptors_name_units_and_read_only(ros):
     node, _, _ = ros
     desc = node.describe_parameter('model.platform.mass')

@@ -66,6 +66,19 @@ def test_bad_parameters_file_ends_in_one_line(tmp_path: Path, key: str, value: s
     assert len(lines) == 1 and words in lines[0] and 'Traceback' not in r.stderr, lines
 
 
+def test_integer_values_in_a_parameters_file_are_doubles(tmp_path: Path) -> None:
+    """``mass: 150`` and an integer axis start the node as the library reads them."""
+    params = tmp_path / 'ints.yaml'
+    params.write_text('dynamics_node:\n  ros__parameters:\n    model:\n      platform:\n'
+                      '        mass: 150\n      geometry:\n        upu_base_axis: [1, 0, 0]\n')
+    proc = start('run', 'pm5dyn_ros', 'dynamics_node', '--ros-args', '--params-file',
+                 str(params))
+    time.sleep(5.0)
+    out = ctrl_c(proc)
+    assert proc.returncode == 0 and 'Traceback' not in out, out
+    assert 'platform mass 150 kg' in out, out
+
+
 def test_burst_into_a_depth_1_subscription_shows_missing_inputs() -> None:
     """5000 poses at once into qos_depth 1: most never reach the node; /diagnostics says so."""
     node = start('run', 'pm5dyn_ros', 'dynamics_node', '--ros-args', '-p', 'qos_depth:=1',

@@ -20,6 +20,11 @@ Every parameter of the node and the model is defined once, in ``MODEL_PARAMETERS
 a whole table. A value that rclpy's descriptor check refuses (wrong type, out of range)
 is reported as our own ``ParameterError`` with the table's rule, so every bad value in a
 parameters file ends in the same one-line message, whichever layer refuses it.
+
+An integer given for a double parameter (``mass: 150`` in YAML, ``-p ...:=150``, ``ros2
+param set ... 150``) is taken as that double, as the library and the offline tools take
+it: ``widened`` turns it into a double before rclpy's type check, in the overrides before
+declaring and in a pre-set callback at run time.
 """
 
 from __future__ import annotations
@@ -32,6 +37,7 @@ from pm5dyn_ros.core.parameters import coerce, ParameterSpec
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 
 _TYPES = {
     'double': ParameterType.PARAMETER_DOUBLE,
@@ -80,7 +86,12 @@ def declare(node: Node, specs: Mapping[str, ParameterSpec], error: Type[Paramete
     rclpy refuses raises ``error`` naming the parameter, the value and the table's rule.
     """
     values: Dict[str, Any] = {}
+    overrides: Dict[str, Parameter] = getattr(node, '_parameter_overrides', {})
+    node.add_pre_set_parameters_callback(
+        lambda params: [widened(p, specs[p.name]) if p.name in specs else p for p in params])
     for name, spec in specs.items():
+        if name in overrides:
+            overrides[name] = widened(overrides[name], spec)
         default = list(spec.default) if isinstance(spec.default, tuple) else spec.default
         try:
             values[name] = node.declare_parameter(name, default,
@@ -88,6 +99,16 @@ def declare(node: Node, specs: Mapping[str, ParameterSpec], error: Type[Paramete
         except (InvalidParameterTypeException, InvalidParameterValueException) as exc:
             raise _refusal(node, spec, error, exc) from None
     return values
+
+
+def widened(param: Parameter, spec: ParameterSpec) -> Parameter:
+    """Return an integer (array) value of a double (array) parameter as doubles."""
+    if spec.kind == 'double' and param.type_ is Parameter.Type.INTEGER:
+        return Parameter(param.name, Parameter.Type.DOUBLE, float(param.value))
+    if spec.kind == 'double[]' and param.type_ is Parameter.Type.INTEGER_ARRAY:
+        return Parameter(param.name, Parameter.Type.DOUBLE_ARRAY,
+                         [float(v) for v in param.value])
+    return param
 
 
 def _refusal(node: Node, spec: ParameterSpec, error: Type[ParameterError],
