@@ -213,6 +213,21 @@ def test_wrong_shapes_raise_value_error(model: Model) -> None:
         inverse_dynamics_batch(model, np.zeros((3, 5)), np.zeros((2, 5)), np.zeros((3, 5)))
 
 
+@pytest.mark.parametrize('args,words', [
+    ((np.zeros((1, 5)), np.zeros(5), np.zeros(5)), 'x must be 5 numbers (a 1-D sequence), '
+     'got an array of shape (1, 5); for many samples use inverse_dynamics_batch'),
+    ((None, np.zeros(5), np.zeros(5)), 'x must be 5 numbers, got None'),
+    (((0, 0, 1, 0, 0), (0,) * 6, (0,) * 4), 'xd must be 5 numbers, got 6'),
+    (((0, 0, 1, 0, 0), (0,) * 5, 'abcde'), "xdd must be 5 numbers, got 'abcde'"),
+    (((0, 0, 1, 0, 0), (0,) * 5, (0,) * 5, (1.0, 2.0)), 'force must be 3 numbers, got 2'),
+])
+def test_a_bad_single_sample_argument_is_named(model: Model, args: tuple, words: str) -> None:
+    """Which argument, what it got: no numpy TypeError, no 'NoneType is not iterable'."""
+    with pytest.raises(ValueError) as exc:
+        inverse_dynamics(model, *args)
+    assert words in str(exc.value)
+
+
 finite = st.floats(-1e6, 1e6, allow_nan=False)
 anything = st.one_of(st.floats(allow_nan=True, allow_infinity=True), finite)
 

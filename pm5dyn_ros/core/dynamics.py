@@ -38,7 +38,7 @@ import dataclasses
 from dataclasses import dataclass
 import enum
 import math
-from typing import List, Optional, Sequence, Tuple, Union
+from typing import Any, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 from pm5dyn_ros.core import kernel, kinematics as kin
@@ -154,13 +154,44 @@ def inverse_dynamics(model: Model, x: Sequence[float], xd: Sequence[float],
 
     x = (X, Y, Z, alpha, beta) (m, rad), xd and xdd its time derivatives; the external
     wrench (force, moment) acts on the platform, expressed in ``frame`` with the moment
-    about that frame's origin. Never raises for bad numbers: check ``result.status``.
+    about that frame's origin. Never raises for bad numbers (NaN, inf, a pose outside the
+    strokes): check ``result.status``. Raises ValueError naming the argument when one is not
+    a sequence of 5 (x, xd, xdd) or 3 (force, moment) numbers.
     """
-    values = [*map(float, x), *map(float, xd), *map(float, xdd), *map(float, force),
-              *map(float, moment), 1.0 if frame is WrenchFrame.PLATFORM else 0.0]
-    if len(values) != kernel.INPUT_WIDTH:
-        raise ValueError('x, xd, xdd need 5 numbers each; force and moment 3 each')
+    flag = 1.0 if frame is WrenchFrame.PLATFORM else 0.0
+    args = (x, xd, xdd, force, moment)
+    try:  # the usual case: five flat sequences of the right lengths
+        usual = tuple(map(len, args)) == _SAMPLE_LENGTHS and not any(
+            getattr(a, 'ndim', 1) != 1 for a in args)
+        values = [*map(float, x), *map(float, xd), *map(float, xdd), *map(float, force),
+                  *map(float, moment), flag] if usual else []
+    except (TypeError, ValueError):
+        usual = False
+    if not usual:
+        values = [v for name, a, n in zip(('x', 'xd', 'xdd', 'force', 'moment'), args,
+                                          _SAMPLE_LENGTHS)
+                  for v in _sample_numbers(name, a, n)] + [flag]
     return package_row(solve_row(model, values))
+
+
+_SAMPLE_LENGTHS = (5, 5, 5, 3, 3)
+
+
+def _sample_numbers(name: str, value: Any, count: int) -> List[float]:
+    """Return ``value`` as ``count`` floats; ValueError naming the argument otherwise."""
+    shape = getattr(value, 'shape', None)
+    if shape is not None and len(shape) != 1:
+        raise ValueError(f'{name} must be {count} numbers (a 1-D sequence), got an array of '
+                         f'shape {tuple(shape)}; for many samples use inverse_dynamics_batch')
+    try:
+        numbers = [float(v) for v in value]
+    except TypeError:
+        raise ValueError(f'{name} must be {count} numbers, got {value!r}') from None
+    except ValueError as exc:
+        raise ValueError(f'{name} must be {count} numbers, got {value!r} ({exc})') from None
+    if len(numbers) != count:
+        raise ValueError(f'{name} must be {count} numbers, got {len(numbers)}: {value!r}')
+    return numbers
 
 
 def solve_row(model: Model, inputs: Sequence[float]) -> np.ndarray:
