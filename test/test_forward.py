@@ -128,11 +128,16 @@ def test_fk_invalid_inputs_have_a_status_never_an_exception(model: Model) -> Non
 
 def test_fk_flags_a_near_singular_solution() -> None:
     """A solution above max_condition_number is kept and flagged SINGULAR."""
-    strict = model_from_parameters({'model.geometry.max_condition_number': 34.0})
     x, _, _ = circle_trajectory(sample_times(20.0))
+    free = inverse_dynamics_batch(default_model(), x, np.zeros_like(x), np.zeros_like(x))
+    assert free.valid.all()
+    limit = 0.5 * (np.min(free.cond) + np.max(free.cond))  # some poses above, some below
+    strict = model_from_parameters({'model.geometry.max_condition_number': float(limit)})
     res = inverse_dynamics_batch(strict, x, np.zeros_like(x), np.zeros_like(x))
+    assert (res.status[free.cond <= limit] == 0).all()
+    assert (res.status[free.cond > limit] & Status.SINGULAR).all()
     worst = int(np.argmax(res.cond))
-    assert res.cond[worst] > 34.0 and res.status[worst] & Status.SINGULAR
+    assert res.cond[worst] > limit and res.status[worst] & Status.SINGULAR
     fk = forward_kinematics(strict, res.l[worst], guess=x[worst] + 0.01)
     assert fk.status == FKStatus.SINGULAR
     assert np.abs(fk.x - x[worst]).max() < 1e-10 and fk.cond == pytest.approx(res.cond[worst])
