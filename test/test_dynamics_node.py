@@ -129,7 +129,7 @@ def test_runtime_parameter_change_accepted_and_refused(ros):
 
 
 def test_integers_are_taken_for_double_parameters(ros):
-    """mass 150 (an integer, as YAML and ros2 param set give it) is 150.0, as in the library."""
+    """A mass of 150 (an integer, as YAML and ros2 param set give it) is 150.0."""
     node, _, _ = ros
     result = node.set_parameters([Parameter('model.platform.mass', value=150)])[0]
     assert result.successful, result.reason

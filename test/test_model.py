@@ -117,7 +117,9 @@ I6 = 'model.platform.inertia'
 
 
 @pytest.mark.parametrize('name, value, message', [
-    ('model.platfrom.mass', 1.0, 'unknown parameter'),
+    ('model.platfrom.mass', 1.0, "unknown parameter; did you mean 'model.platform.mass'"),
+    ('model.actuator.viscous', 1.0, "did you mean 'model.actuators.viscous'"),
+    ('model.spindle.mass', 1.0, r'the known ones are model\.\*, model\.actuators\.\*'),
     ('model.platform.mass', 0.0, 'must be > 0'),
     ('model.platform.mass', -3.0, 'must be > 0'),
     ('model.platform.mass', math.nan, 'must be finite'),

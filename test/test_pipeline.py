@@ -425,3 +425,9 @@ def test_diagnostics_levels_and_content():
                            'pm5dyn', rep.values)
     raw = TYPESTORE.serialize_cdr(msg, msg.__msgtype__)
     assert TYPESTORE.deserialize_cdr(raw, msg.__msgtype__).status[0].level == ERROR
+
+
+def test_a_typo_in_a_node_parameter_suggests_the_name() -> None:
+    from pm5dyn_ros.pipeline import ConfigError
+    with pytest.raises(ConfigError, match="did you mean 'wrench_timeout'"):
+        PipelineConfig().updated({'wrench_timeot': 0.2})

@@ -34,7 +34,7 @@ from pm5dyn_ros.core.errors import ModelError
 from pm5dyn_ros.core.model import Body, Inertia, Model, Vec3f
 from pm5dyn_ros.core.parameters import (
     coerce, flatten_parameters, MODEL_PARAMETERS, NUM_LEGS, ParameterValue,
-    ros_parameters_section,
+    ros_parameters_section, unknown_name,
 )
 import yaml
 
@@ -79,8 +79,7 @@ def model_from_parameters(overrides: Mapping[str, Any]) -> Model:
     """
     for name, raw in overrides.items():
         if name not in MODEL_PARAMETERS:
-            raise ModelError(name, raw, 'unknown parameter (typo?); known: '
-                             + ', '.join(sorted(MODEL_PARAMETERS)))
+            raise ModelError(name, raw, unknown_name(name, MODEL_PARAMETERS))
     values = {name: coerce(spec, overrides.get(name, spec.default))
               for name, spec in MODEL_PARAMETERS.items()}
     model = _assemble(values)

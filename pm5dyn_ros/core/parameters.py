@@ -28,6 +28,7 @@ here too, because the library and the node read the same file.
 from __future__ import annotations
 
 from dataclasses import dataclass
+import difflib
 import math
 from typing import Any, Dict, Mapping, Optional, Tuple, Type, Union
 
@@ -141,6 +142,15 @@ def coerce(spec: ParameterSpec, raw: Any,
     if isinstance(raw, str) or not all(isinstance(v, str) for v in _iterable(raw)):
         raise error(spec.name, raw, 'expected a list of strings')
     return tuple(raw)
+
+
+def unknown_name(name: str, table: Mapping[str, ParameterSpec]) -> str:
+    """Return why ``name`` is refused: not in ``table``, with the nearest names if any."""
+    near = difflib.get_close_matches(name, list(table), n=3, cutoff=0.85)
+    if near:
+        return 'unknown parameter; did you mean ' + ' or '.join(map(repr, near)) + '?'
+    groups = sorted({n.rsplit('.', 1)[0] + '.*' if '.' in n else n for n in table})
+    return 'unknown parameter; the known ones are ' + ', '.join(groups)
 
 
 def _iterable(raw: Any) -> Tuple[Any, ...]:

@@ -28,7 +28,7 @@ from typing import Any, Dict, Mapping, Tuple
 
 from pm5dyn_ros.core import Model, model_from_parameters, model_parameters
 from pm5dyn_ros.core.errors import ParameterError
-from pm5dyn_ros.core.parameters import coerce, ParameterSpec, spec_table
+from pm5dyn_ros.core.parameters import coerce, ParameterSpec, spec_table, unknown_name
 
 
 class ConfigError(ParameterError):
@@ -136,7 +136,7 @@ class PipelineConfig:
         """Return a validated copy with ``values`` (parameter name -> value) applied."""
         for name, value in values.items():
             if name not in NODE_PARAMETERS:
-                raise ConfigError(name, value, 'unknown parameter')
+                raise ConfigError(name, value, unknown_name(name, NODE_PARAMETERS))
         coerced = {name: coerce(NODE_PARAMETERS[name], value, ConfigError)
                    for name, value in values.items()}
         return replace(self, **coerced).validate()
