@@ -116,9 +116,7 @@ def test_a_long_title_is_wrapped_inside_the_figure(tmp_path: Path) -> None:
                                           ('.svg', b'<?xml'), ('.pdf', b'%PDF')])
 def test_the_plot_format_follows_the_suffix(tmp_path: Path, suffix: str, magic: bytes) -> None:
     from pm5dyn_ros.offline.plots import plot_forces
-    path = tmp_path / 'deep' / f'forces{suffix}'  # the folder is made
-    from pm5dyn_ros.offline.bagio import prepare_output
-    prepare_output(path, force=False)
+    path = tmp_path / f'forces{suffix}'
     t = np.linspace(0.0, 1.0, 50)
     plot_forces(path, t, np.ones((50, 5)), t, 'title')
     assert path.read_bytes().startswith(magic)

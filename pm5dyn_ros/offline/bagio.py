@@ -24,6 +24,7 @@ from __future__ import annotations
 from contextlib import suppress
 import enum
 import functools
+import os
 from pathlib import Path
 import shutil
 from types import TracebackType
@@ -116,19 +117,30 @@ def prepare_output(path: Path, force: bool) -> None:
     Make ``path`` free for a new output file (CSV, plot, YAML, JSON): remove it if ``force``.
 
     ``--force`` replaces only what the tool itself would write: a plain file (or a
-    symbolic link, which is removed, not its target). A folder is never removed. The
-    file's folder is made when missing, so a bad path fails before any computing.
+    symbolic link, which is removed, not its target). A folder is never removed. A
+    missing folder is fine when it can be made (the tool makes it when it writes), so a
+    bad path fails here, before any computing.
     """
     if _exists(path, force):
         if path.is_dir() and not path.is_symlink():
             raise OutputExistsError(f'output {str(path)!r} is a folder, not a file; not '
                                     'removing it even with --force')
         path.unlink()
+    folder = path.absolute().parent
+    while not folder.exists() and folder != folder.parent:
+        folder = folder.parent  # the nearest existing folder, where the rest is made
+    if not folder.is_dir() or not os.access(folder, os.W_OK | os.X_OK):
+        raise OutputExistsError(f'cannot write {str(path)!r}: {str(folder)!r} is not a '
+                                'folder this user can write in')
+
+
+def make_folder(path: Path) -> None:
+    """Make the folder of an output file ``path``; OutputExistsError naming it if it fails."""
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise OutputExistsError(f'cannot write {str(path)!r}: its folder cannot be made '
-                                f'({_reason(exc)})') from exc
+                                f'({exc.strerror or exc})') from exc
 
 
 def prepare_bag_output(path: Path, force: bool) -> None:

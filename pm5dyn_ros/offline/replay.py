@@ -38,7 +38,7 @@ from pm5dyn_ros.codec.topics import (
 from pm5dyn_ros.codec.values import StampedValues
 from pm5dyn_ros.core import default_model, DynamicsResult, Model
 from pm5dyn_ros.offline.bagio import (
-    BagReader, BagWriter, CorruptBagError, prepare_bag_output, prepare_output,
+    BagReader, BagWriter, CorruptBagError, make_folder, prepare_bag_output, prepare_output,
 )
 from pm5dyn_ros.offline.bagio import Storage
 from pm5dyn_ros.offline.bagtopics import BagTopics
@@ -231,6 +231,9 @@ def replay(in_bag: Path, options: ReplayOptions, outputs: ReplayOutputs,
             wanted.update(topics.types([EXTERNAL_WRENCH]))
         total = reader.message_count(wanted)
         storage = outputs.storage or reader.storage
+        for path in (outputs.csv, outputs.plot, outputs.rejections):
+            if path is not None:  # checked above; made now that the input is good
+                make_folder(path)
         error: Optional[CorruptBagError] = None
         seen = _WrenchSeen()
         with ExitStack() as stack:
