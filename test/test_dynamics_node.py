@@ -139,7 +139,7 @@ def test_integers_are_taken_for_double_parameters(ros):
                                             value=[1, 1, 0, 0, 0, 0])])[0]
     assert not result.successful and 'model.upu_piston.inertia' in result.reason  # checked
     result = node.set_parameters([Parameter('model.platform.mass', value=-2)])[0]
-    assert not result.successful and 'must be > 0' in result.reason
+    assert not result.successful and 'value: -2.0' in result.reason  # widened, then ranged
 
 
 def test_descriptors_name_units_and_read_only(ros):

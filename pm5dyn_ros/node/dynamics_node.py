@@ -36,7 +36,7 @@ from pm5dyn_ros.codec.builders import diagnostic_array
 from pm5dyn_ros.codec.message_classes import MessageTypes
 from pm5dyn_ros.core import kernel, model_from_parameters, MODEL_PARAMETERS, ModelError
 from pm5dyn_ros.core.errors import ParameterError
-from pm5dyn_ros.node.parameters import declare
+from pm5dyn_ros.node.parameters import accept_integers, declare
 from pm5dyn_ros.node.run import run
 from pm5dyn_ros.pipeline import (
     apply_parameter_changes, ConfigError, DynamicsProcessor, NODE_PARAMETERS, PipelineConfig,
@@ -72,6 +72,7 @@ class DynamicsNode(Node):
         model = model_from_parameters(declare(
             self, MODEL_PARAMETERS, ModelError, 'the whole model is re-validated on change'))
         config = PipelineConfig().updated(declare(self, NODE_PARAMETERS, ConfigError))
+        accept_integers(self, MODEL_PARAMETERS, NODE_PARAMETERS)
         self._wire = WireProcessor(model, config, self._log)
         self._types = MessageTypes.from_ros()
         self._reporter = DiagnosticsReporter()

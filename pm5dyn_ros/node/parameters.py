@@ -23,8 +23,8 @@ parameters file ends in the same one-line message, whichever layer refuses it.
 
 An integer given for a double parameter (``mass: 150`` in YAML, ``-p ...:=150``, ``ros2
 param set ... 150``) is taken as that double, as the library and the offline tools take
-it: ``widened`` turns it into a double before rclpy's type check, in the overrides before
-declaring and in a pre-set callback at run time.
+it: ``widened`` turns it into a double before rclpy's type check, in the overrides when
+``declare`` declares and in the pre-set callback of ``accept_integers`` at run time.
 """
 
 from __future__ import annotations
@@ -87,8 +87,6 @@ def declare(node: Node, specs: Mapping[str, ParameterSpec], error: Type[Paramete
     """
     values: Dict[str, Any] = {}
     overrides: Dict[str, Parameter] = getattr(node, '_parameter_overrides', {})
-    node.add_pre_set_parameters_callback(
-        lambda params: [widened(p, specs[p.name]) if p.name in specs else p for p in params])
     for name, spec in specs.items():
         if name in overrides:
             overrides[name] = widened(overrides[name], spec)
@@ -99,6 +97,18 @@ def declare(node: Node, specs: Mapping[str, ParameterSpec], error: Type[Paramete
         except (InvalidParameterTypeException, InvalidParameterValueException) as exc:
             raise _refusal(node, spec, error, exc) from None
     return values
+
+
+def accept_integers(node: Node, *tables: Mapping[str, ParameterSpec]) -> None:
+    """
+    Let ``ros2 param set`` give an integer for a double parameter of ``tables``.
+
+    One pre-set callback for all the node's tables: rclpy concatenates the lists that its
+    pre-set callbacks return, so each parameter must come back from exactly one.
+    """
+    specs = {name: spec for table in tables for name, spec in table.items()}
+    node.add_pre_set_parameters_callback(
+        lambda params: [widened(p, specs[p.name]) if p.name in specs else p for p in params])
 
 
 def widened(param: Parameter, spec: ParameterSpec) -> Parameter:

@@ -38,7 +38,7 @@ from typing import Any, Deque, List, Optional, Tuple
 import numpy as np
 from pm5dyn_ros.core import model_from_parameters, MODEL_PARAMETERS, ModelError
 from pm5dyn_ros.core.parameters import ParameterSpec, spec_table
-from pm5dyn_ros.node.parameters import declare
+from pm5dyn_ros.node.parameters import accept_integers, declare
 from pm5dyn_ros.node.run import run
 from pm5dyn_ros.pipeline import ConfigError
 from pm5dyn_ros.sim.control import (
@@ -79,6 +79,7 @@ class PDNode(Node):
         super().__init__('pd_node', **kwargs)
         model = model_from_parameters(declare(self, MODEL_PARAMETERS, ModelError))
         p = declare(self, PD_PARAMETERS, ConfigError)
+        accept_integers(self, MODEL_PARAMETERS, PD_PARAMETERS)
         gains = default_gains(model, p['bandwidth'], p['damping'])
         if any(p['kp']) or any(p['kd']):
             gains = PDGains(tuple(p['kp']), tuple(p['kd']))

@@ -42,7 +42,7 @@ from pm5dyn_ros.core import default_model
 from pm5dyn_ros.core.kinematics import platform_rows_from_task
 from pm5dyn_ros.core.parameters import ParameterSpec, spec_table
 from pm5dyn_ros.node.dynamics_node import message_class
-from pm5dyn_ros.node.parameters import declare
+from pm5dyn_ros.node.parameters import accept_integers, declare
 from pm5dyn_ros.node.run import run
 from pm5dyn_ros.pipeline import ConfigError
 from rclpy.node import Node
@@ -79,6 +79,7 @@ class TrajectoryPublisher(Node):
         """Declare the parameters and start the timer (``ConfigError`` if they are bad)."""
         super().__init__('trajectory_publisher', **kwargs)
         p = declare(self, PUBLISHER_PARAMETERS, ConfigError)
+        accept_integers(self, PUBLISHER_PARAMETERS)
         if p['mode'] not in MODES:
             raise ConfigError('mode', p['mode'], f'expected one of {MODES}')
         if p['load_case'] not in paper.LOAD_CASES:

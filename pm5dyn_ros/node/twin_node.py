@@ -45,7 +45,7 @@ from pm5dyn_ros.codec.stamps import ns_to_sec_nanosec
 from pm5dyn_ros.core import (
     model_from_parameters, model_from_yaml, MODEL_PARAMETERS, ModelError,
 )
-from pm5dyn_ros.node.parameters import declare
+from pm5dyn_ros.node.parameters import accept_integers, declare
 from pm5dyn_ros.node.run import run
 from pm5dyn_ros.pipeline import ConfigError
 from pm5dyn_ros.sim.twin import Twin, TWIN_PARAMETERS, TwinState
@@ -66,6 +66,7 @@ class TwinNode(Node):
         super().__init__('twin_node', **kwargs)
         declared = model_from_parameters(declare(self, MODEL_PARAMETERS, ModelError))
         p = declare(self, TWIN_PARAMETERS, ConfigError)
+        accept_integers(self, MODEL_PARAMETERS, TWIN_PARAMETERS)
         model = model_from_yaml(p['model_file']) if p['model_file'] else declared
         self._twin = Twin(model, 1.0 / p['rate'], p['command_timeout'], p['initial_pose'])
         self._sim_clock = p['sim_clock']
