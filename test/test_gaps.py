@@ -116,3 +116,25 @@ def test_declared_point_spacing_sets_the_period_of_chunks() -> None:
         first = 10 ** 9 + chunk * 10 * MS
         gaps.observe_times((first, first + MS, first + 9 * MS))
     assert gaps.missing == 10
+
+
+@pytest.mark.parametrize('kept_share', [0.75, 0.25, 0.1])
+def test_exact_stamps_count_the_losses_even_in_a_heavy_burst(kept_share: float) -> None:
+    """
+    Commanded-time stamps (a bag, a planner) into a small queue: most messages lost.
+
+    While a few consecutive messages still arrive (a quarter kept), every loss is counted;
+    when nearly none do (a tenth), no period is seen any more and the count is a lower
+    bound, never more than the losses.
+    """
+    rng = np.random.default_rng(7)
+    stamps = 10 ** 9 + np.arange(5000, dtype=np.int64) * MS
+    keep = rng.random(stamps.size) < kept_share
+    keep[:12] = True  # a start on schedule, as a stream has before a burst
+    keep[-2:] = True
+    lost = int((~keep).sum())
+    counted = count(stamps[keep].tolist())
+    if kept_share >= 0.25:
+        assert counted == lost
+    else:
+        assert lost / 2 < counted <= lost

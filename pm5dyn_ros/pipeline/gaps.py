@@ -36,7 +36,16 @@ should have come. Two facts shape the rule (docs/node.md, "Missing inputs"):
   change of rate (or a catch-up too long to judge): it is dropped uncounted, and the
   median follows a new rate within ``WINDOW / 2`` intervals.
 
-So a loss is counted ``SETTLED`` messages after it, and
+**Exact stamps are judged at once.** A stream stamped at the commanded times (a bag, a
+planner, ``trajectory_publisher``) has intervals that are whole multiples of its period,
+however many messages it loses: when nearly all recent intervals (``EXACT_SHARE``) are
+whole multiples of the shortest one (within ``EXACT_TOLERANCE``), that shortest interval
+is the period and a gap of k periods counts k - 1 (when a regular interval or another
+gap follows). This holds even in a burst that loses most messages, where the median would
+be a gap and the runs would never settle. The same gap more than ``MAX_RUN`` times in a
+row is a slower rate, not losses: it becomes the period and is not counted.
+
+Otherwise a loss is counted ``SETTLED`` messages after it, and
 the count is a lower bound: a loss inside a long catch-up, or at the very end of a
 stream, is not seen.
 """
@@ -56,6 +65,12 @@ UPDATE = 16
 MAX_RUN = 8
 #: Regular intervals in a row that end an irregular run.
 SETTLED = 3
+#: A stream is exactly stamped when at least EXACT_SHARE of its recent intervals are
+#: within EXACT_TOLERANCE of whole multiples of the shortest one.
+EXACT_TOLERANCE = 0.01
+EXACT_SHARE = 0.9
+#: ... and at least EXACT_ONES of them are the shortest (one stray catch-up is no period).
+EXACT_ONES = 4
 #: Intervals before the first count.
 MIN_INTERVALS = 2
 _MASK = WINDOW - 1
@@ -65,8 +80,8 @@ class StampGaps:
     """
     Count the messages missing from one stream of increasing stamps.
 
-    O(1) per stamp in the usual case (a regular interval outside a run); the median is
-    a sort of ``WINDOW`` integers every ``UPDATE`` stamps.
+    O(1) per stamp in the usual case (a regular interval outside a run); the period is
+    refreshed from a sort of ``WINDOW`` integers every ``UPDATE`` stamps.
     """
 
     def __init__(self) -> None:
@@ -74,27 +89,38 @@ class StampGaps:
         self._last: Optional[int] = None
         self._ring = [0] * WINDOW   # the latest intervals (ns)
         self._seen = 0              # intervals written into the ring
-        self._period = 0            # the median interval (0: none yet)
+        self._period = 0            # the period (0: none yet)
         self._low = self._high = 0  # a regular interval is in [low, high)
+        self._exact = False         # whole multiples of the shortest interval (docstring)
         self._run = 0               # irregular intervals in the current run
         self._regular = 0           # regular intervals since the run's last irregular one
         self._phase = 0.0           # the run's periods ahead of its messages
+        self._gap = 0               # exact stamps: the run's gap (periods) while uniform
         self.missing = 0
 
     def _sample(self, interval: int) -> None:
-        """Put one interval into the ring; refresh the median when it is due."""
+        """Put one interval into the ring; refresh the period when it is due."""
         seen = self._seen
         self._ring[seen & _MASK] = interval
         self._seen = seen = seen + 1
         if seen <= UPDATE or not seen & (UPDATE - 1):
             recent = sorted(self._ring[:min(seen, WINDOW)])
-            self._set_period(recent[len(recent) // 2])
+            shortest = recent[0]
+            ratios = [v / shortest for v in recent] if shortest > 0 else []
+            whole = sum(abs(r - round(r)) <= EXACT_TOLERANCE for r in ratios)
+            ones = sum(r <= 1.0 + EXACT_TOLERANCE for r in ratios)
+            exact = whole >= EXACT_SHARE * len(recent) and ones >= EXACT_ONES
+            self._set_period(shortest if exact else recent[len(recent) // 2], exact)
 
-    def _set_period(self, period: int) -> None:
-        if not self._low <= period < self._high:  # a new rate: a run so far says nothing
-            self._run, self._phase, self._regular = 0, 0.0, 0
-        self._period = period
-        self._low, self._high = period // 2, period + period // 2
+    def _set_period(self, period: int, exact: bool) -> None:
+        if abs(period - self._period) > WHOLE_TOLERANCE * period:
+            self._end_run()  # a new rate: a run so far says nothing
+        self._period, self._exact = period, exact
+        if exact:  # a regular interval is one period, to the stamps' precision
+            margin = max(1, int(period * WHOLE_TOLERANCE))
+            self._low, self._high = period - margin, period + margin + 1
+        else:
+            self._low, self._high = period // 2, period + period // 2
 
     def observe(self, stamp_ns: int) -> int:
         """Take the next stamp; return how many messages were found missing."""
@@ -111,21 +137,42 @@ class StampGaps:
         """Go on with (or end) an irregular run; return the messages it lost."""
         if self._seen < MIN_INTERVALS or not self._period:
             return 0
-        self._phase += interval / self._period - 1.0
+        ratio = interval / self._period
+        self._phase += ratio - 1.0
         if not self._low <= interval < self._high:
             self._run += 1
             self._regular = 0
+            if self._exact:
+                return self._exact_gap(ratio)
             if self._run > MAX_RUN:  # a new rate or a long catch-up, not gaps
-                self._run, self._phase = 0, 0.0
+                self._end_run()
             return 0
         self._regular += 1
-        if self._regular < SETTLED:
+        if self._regular < (1 if self._exact else SETTLED):
             return 0  # a late message may still be followed by a catch-up
         return self._close()
 
+    def _exact_gap(self, ratio: float) -> int:
+        """Judge an irregular interval of exact stamps: a slower rate, or too many losses."""
+        whole = round(ratio)
+        uniform = whole >= 2 and abs(ratio - whole) <= WHOLE_TOLERANCE and (
+            self._run == 1 or whole == self._gap)
+        self._gap = whole if uniform else 0
+        if self._gap and self._run > MAX_RUN:  # the same gap again and again: a slower rate
+            interval = int(round(ratio * self._period))
+            self._ring = [interval] * WINDOW
+            self._set_period(interval, True)
+            self._end_run()
+            return 0
+        return self._close() if self._run >= WINDOW else 0  # many losses: count them now
+
+    def _end_run(self) -> None:
+        self._run, self._regular, self._phase, self._gap = 0, 0, 0.0, 0
+
     def _close(self) -> int:
         """End the irregular run; return (and count) the messages it lost."""
-        phase, self._run, self._phase, self._regular = self._phase, 0, 0.0, 0
+        phase = self._phase
+        self._end_run()
         whole = round(phase)
         if whole < 1 or abs(phase - whole) > WHOLE_TOLERANCE:
             return 0
@@ -136,7 +183,7 @@ class StampGaps:
         """
         Take a message's first, second (if any) and last point times; return the missing.
 
-        Consecutive points declare the period (one more interval for the median); only
+        Consecutive points declare the period (one more interval for the period); only
         the interval from the previous message's last point to this one's first can hold
         a gap. A message of several points is on schedule by its own declaration, so it
         ends an irregular run at once.
