@@ -99,8 +99,10 @@ def plot_format(path: Path) -> str:
 def save_figure(fig: Any, path: Path) -> None:
     """Save a matplotlib Figure in the format of ``path``'s suffix, without dates."""
     fmt = plot_format(path)
+    metadata = _METADATA[fmt]
+    options = {} if metadata is None else {'metadata': metadata}  # JPEG takes none
     try:
-        fig.savefig(str(path), format=fmt, metadata=_METADATA[fmt])
+        fig.savefig(str(path), format=fmt, **options)
     except (OSError, ValueError) as exc:
         raise PlotError(f'cannot write plot {str(path)!r}: {exc}')
 
