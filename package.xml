@@ -31,8 +31,10 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
-  <!-- The identification (pm5dyn_ros/ident). -->
+  <!-- The identification (pm5dyn_ros/ident); its physically consistent fit needs cvxpy
+       with the Clarabel solver, pip only (a pip rosdep key, like rosbags below). -->
   <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-cvxpy-pip</exec_depend>
   <!-- The offline tools' bag I/O: a pip rosdep key. On a system Python with PEP 668
        rosdep's pip install needs a venv that sees the system site packages (README). -->
   <exec_depend>python3-rosbags-pip</exec_depend>

@@ -236,7 +236,8 @@ def test_consistent_model_is_valid_and_predicts_a_new_trajectory(
         model: Model, true_model: Model, synthetic: tuple) -> None:
     """The consistent estimate is a valid model predicting the circle to the noise level."""
     result, sigma = synthetic
-    assert result.consistent is not None and result.consistent.success
+    assert result.consistent is not None and result.consistent_error is None
+    assert result.consistent.min_eigenvalue > 0.0
     ident = identified_parameters(result, model)
     assert ident.model == model_from_parameters(ident.parameters)  # validated
     assert 'model.platform.inertia' in ident.identified

@@ -36,6 +36,7 @@ ROSDEP = {
     'flake8': None, 'pydocstyle': None,  # fallbacks of the ament linters
     'mcap': None,  # pip only (requirements-test.txt); its tests skip without it
     'rosbags': 'python3-rosbags-pip',  # a pip key of rosdistro's python.yaml
+    'cvxpy': 'python3-cvxpy-pip',  # the same (it brings the Clarabel solver)
 }
 LOCAL = {'pm5dyn_ros', 'reference_dynamics', 'conftest', 'offline_helpers', 'ros_processes',
          'rosbags_messages'}
@@ -101,6 +102,6 @@ def test_pip_only_dependencies_are_installed_by_setup_py() -> None:
         setup_py = f.read()
     with open(os.path.join(ROOT, 'requirements-test.txt')) as f:
         test_reqs = f.read()
-    assert re.search(r"'rosbags", setup_py)
-    for module in ('flake8', 'pydocstyle', 'hypothesis', 'scipy', 'pin', 'mcap'):
+    assert re.search(r"'rosbags", setup_py) and re.search(r"'cvxpy", setup_py)
+    for module in ('flake8', 'pydocstyle', 'hypothesis', 'scipy', 'pin', 'mcap', 'cvxpy'):
         assert module in test_reqs

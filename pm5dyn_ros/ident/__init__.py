@@ -16,16 +16,22 @@ Dynamic-parameter identification (docs/identification.md); needs scipy at run ti
 
 ``regressor``: the standard parameters pi and the regressor Y (f = Y pi + f_0), built
 from the kernel itself; ``base``: the identifiable base parameters pi_b = K pi (QR with
-column pivoting); ``estimate``: weighted least squares with standard deviations and a
-physically consistent fit (``identify`` does both); ``excitation``: an optimised
-periodic multi-sine trajectory; ``identified_model``: back to a complete, validated
-model and its ROS 2 parameters file.
+column pivoting); ``wls``: weighted least squares with standard deviations;
+``consistent``: the physically consistent fit, a semidefinite program (cvxpy with
+Clarabel, imported on first use); ``estimate``: ``identify`` runs both; ``result``:
+what it returns; ``excitation``: an optimised periodic multi-sine trajectory;
+``identified_model``: back to a complete, validated model and its ROS 2 parameters
+file.
 """
 
 from pm5dyn_ros.ident.base import analyse_regressor, base_parameters, BaseParameters
-from pm5dyn_ros.ident.estimate import (
-    check_data, consistent_estimate, ConsistentEstimate, excitation_check,
-    IdentificationResult, identify, weighted_least_squares,
+from pm5dyn_ros.ident.consistent import (
+    consistent_estimate, ConsistentEstimate, ConsistentFitError,
+)
+from pm5dyn_ros.ident.estimate import identify
+from pm5dyn_ros.ident.result import IdentificationResult
+from pm5dyn_ros.ident.wls import (
+    check_data, excitation_check, LegFactors, weighted_least_squares,
 )
 from pm5dyn_ros.ident.excitation import (
     design_excitation, ExcitationLimits, ExcitationTrajectory, trajectory_limits,
@@ -42,7 +48,8 @@ from pm5dyn_ros.ident.regressor import (
 
 __all__ = [
     'analyse_regressor', 'base_parameters', 'BaseParameters', 'check_data',
-    'consistent_estimate', 'ConsistentEstimate', 'design_excitation', 'excitation_check',
+    'consistent_estimate', 'ConsistentEstimate', 'ConsistentFitError', 'design_excitation',
+    'excitation_check', 'LegFactors',
     'ExcitationLimits', 'ExcitationTrajectory', 'identified_parameters',
     'IdentifiedParameters', 'identify', 'IdentificationError', 'IdentificationErrorCode',
     'IdentificationResult', 'model_with_parameters', 'NUM_STANDARD', 'PARAMETER_NAMES',

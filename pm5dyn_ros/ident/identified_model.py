@@ -18,17 +18,17 @@ A base parameter estimate fixes only K pi. A complete standard vector pi needs a
 in the null space of K; two are offered (docs/identification.md section 5):
 
 - ``source='consistent'`` (default): the physically consistent estimate
-  (``estimate.consistent_estimate``), whose unseen parameters stay near CAD and move
-  only where consistency needs it;
+  (``consistent.consistent_estimate``), whose unseen parameters stay near CAD and move
+  only where consistency needs it, with the inactive inertia elements it chose;
 - ``source='wls'``: the WLS estimate with every unseen standard parameter (a dependent
   or zero column) at its CAD value and the independent ones solved from
   pi_1 = pi_b - beta pi_2,cad. It may not be physically consistent (then the model is
   rejected with INCONSISTENT_MODEL).
 
-pi is converted to the ``Model`` fields (``regressor.model_with_parameters``); the
-inertia elements with no effect on the forces are scaled with the one that acts, so a
-tensor keeps its CAD shape and stays valid: the UPS bodies' I_zz with their transverse
-inertia, the base cross's whole tensor with its I_xx. The result is checked by
+pi is converted to the ``Model`` fields (``regressor.model_with_parameters``). The
+inertia elements with no effect on the forces come from the consistent fit, or (WLS)
+are scaled with the one that acts, so a tensor keeps its CAD shape: the UPS bodies' I_zz
+with their transverse inertia, the base cross's whole tensor with its I_xx. The result is checked by
 ``model_from_parameters`` (every rule, the home pose included), and written as a ROS 2
 parameters file that ``model_from_yaml`` loads back equal.
 """
@@ -37,23 +37,19 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any, Dict, List, Mapping, Tuple, Union
+from typing import Any, Dict, List, Mapping, Optional, Tuple, Union
 
 import numpy as np
 from pm5dyn_ros.core import (
     Body, Model, model_from_parameters, MODEL_PARAMETERS, model_parameters, ModelError,
 )
-from pm5dyn_ros.ident.estimate import IdentificationResult
+from pm5dyn_ros.ident.consistent import INACTIVE
+from pm5dyn_ros.ident.estimate import moved_parameters
 from pm5dyn_ros.ident.regressor import (
-    IdentificationError, IdentificationErrorCode, model_with_parameters, NUM_STANDARD,
-    PARAMETER_NAMES, parameter_scale,
+    IdentificationError, IdentificationErrorCode, model_with_parameters, PARAMETER_NAMES,
 )
+from pm5dyn_ros.ident.result import IdentificationResult
 import yaml
-
-
-#: An unseen standard parameter "moved" when it changed by more than this fraction of
-#: max(|CAD value|, floor) (``regressor.parameter_scale``).
-MOVED_TOLERANCE = 1e-3
 
 
 @dataclass(frozen=True, eq=False)
@@ -96,15 +92,23 @@ def model_parameter_of(standard_name: str) -> str:
     return f'model.{body}.inertia'
 
 
-def complete_model(cad: Model, pi: np.ndarray) -> Model:
+def complete_model(cad: Model, pi: np.ndarray,
+                   inactive: Optional[Mapping[str, float]] = None) -> Model:
     """
-    Return ``cad`` with the fields of pi, inactive inertia elements scaled (unchecked).
+    Return ``cad`` with the fields of pi and the inactive inertia elements (unchecked).
 
-    The UPS bodies' I_zz is scaled with their transverse inertia about the CoM, the base
-    cross's whole tensor with its I_xx, so triangle inequality and positive definiteness
-    carry over from CAD.
+    ``inactive`` maps ``consistent.INACTIVE_NAMES`` to values (the consistent fit's).
+    Without it the UPS bodies' I_zz is scaled with their transverse inertia about the
+    CoM, the base cross's whole tensor with its I_xx, so triangle inequality and
+    positive definiteness carry over from CAD.
     """
     model = model_with_parameters(cad, pi)
+    if inactive is not None:
+        values: Dict[str, List[float]] = {}
+        for name, body, k in INACTIVE:
+            values.setdefault(body, list(getattr(model, body).inertia))[k] = inactive[name]
+        return replace(model, **{body: replace(getattr(model, body), inertia=tuple(v))
+                                 for body, v in values.items()})
     fields: Dict[str, Body] = {}
     for name in ('ups_cylinder', 'ups_piston'):
         new, old = getattr(model, name), getattr(cad, name)
@@ -137,16 +141,19 @@ def identified_parameters(result: IdentificationResult, cad: Model,
     INCONSISTENT_MODEL when the values do not give a valid model (the message has the
     ModelError's parameter and reason).
     """
+    inactive = None
     if source == 'consistent':
+        if result.consistent_error is not None:
+            raise result.consistent_error
         if result.consistent is None:
             raise ValueError("source='consistent' needs identify(..., consistent=True)")
-        pi = result.consistent.standard
+        pi, inactive = result.consistent.standard, result.consistent.inactive
     elif source == 'wls':
         pi = wls_standard(result)
     else:
         raise ValueError(f"source must be 'consistent' or 'wls', got {source!r}")
     try:
-        params = _floats(model_parameters(complete_model(cad, pi)))
+        params = _floats(model_parameters(complete_model(cad, pi, inactive)))
         model = model_from_parameters(params)
     except (ModelError, ZeroDivisionError) as exc:
         raise IdentificationError(
@@ -155,11 +162,8 @@ def identified_parameters(result: IdentificationResult, cad: Model,
     seen = set(result.base.independent)
     identified = sorted({model_parameter_of(PARAMETER_NAMES[j]) for j in seen})
     touched = sorted({model_parameter_of(n) for n in PARAMETER_NAMES})
-    scale = parameter_scale(result.standard_cad)
-    moved_std = [j for j in range(NUM_STANDARD) if j not in seen
-                 and abs(pi[j] - result.standard_cad[j]) > MOVED_TOLERANCE * scale[j]]
-    moved = sorted({model_parameter_of(PARAMETER_NAMES[j]) for j in moved_std}
-                   - set(identified))
+    moved = sorted({model_parameter_of(n) for n in
+                    moved_parameters(result.base, pi, result.standard_cad)} - set(identified))
     kept = [n for n in touched if n not in identified and n not in moved]
     fixed = [n for n in MODEL_PARAMETERS if n not in touched]
     return IdentifiedParameters(params, tuple(identified), tuple(kept), tuple(moved),

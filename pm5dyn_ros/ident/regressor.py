@@ -58,6 +58,7 @@ class IdentificationErrorCode(enum.IntEnum):
     ILL_CONDITIONED = 6      # some base parameters are not excited by the data
     NOT_CONVERGED = 7        # the physically consistent fit failed
     INCONSISTENT_MODEL = 8   # the identified values do not give a valid Model
+    MISSING_DEPENDENCY = 9   # the consistent fit's solver (cvxpy, Clarabel) is missing
 
 
 class IdentificationError(Pm5dynError):

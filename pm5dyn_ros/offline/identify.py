@@ -38,7 +38,7 @@ import numpy as np
 from pm5dyn_ros.codec.stamps import NS_PER_S
 from pm5dyn_ros.core import inverse_dynamics_batch, Model
 from pm5dyn_ros.ident import IdentificationResult, identified_parameters, identify
-from pm5dyn_ros.ident.estimate import DEFAULT_MAX_CONDITION
+from pm5dyn_ros.ident.wls import DEFAULT_MAX_CONDITION
 from pm5dyn_ros.ident.identified_model import IdentifiedParameters, write_parameters_file
 from pm5dyn_ros.offline.bagio import prepare_output
 from pm5dyn_ros.offline.ident_bag import DataOptions, IdentificationData
