@@ -25,6 +25,14 @@ the output folder:
   estimate and of the written model, and the same residuals on each validation bag;
 - ``fit.png``: measured and predicted force per leg against time (CAD and identified),
   on the identification data and on the first validation bag.
+
+Once the WLS estimate exists, the outputs are written whatever happens next. When the
+consistent fit fails (or its solver is not installed), the WLS parameters go to
+``identified_wls.yaml`` instead of ``identified.yaml``, ``report.json`` names the
+failure (``failure``: code, stage, seconds, message), and the report's ``failure`` is
+set so the command exits with its code. A WLS estimate that is not a valid model
+(INCONSISTENT_MODEL) writes no parameters file; fit.png then shows its forces from the
+unvalidated model.
 """
 
 from __future__ import annotations
@@ -32,20 +40,23 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 import json
 from pathlib import Path
-from typing import Any, Callable, Dict, List, Optional, Sequence
+from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 from pm5dyn_ros.codec.stamps import NS_PER_S
 from pm5dyn_ros.core import inverse_dynamics_batch, Model
 from pm5dyn_ros.ident import IdentificationResult, identified_parameters, identify
+from pm5dyn_ros.ident.identified_model import (
+    complete_model, IdentifiedParameters, wls_standard, write_parameters_file,
+)
+from pm5dyn_ros.ident.regressor import IdentificationError
 from pm5dyn_ros.ident.wls import DEFAULT_MAX_CONDITION
-from pm5dyn_ros.ident.identified_model import IdentifiedParameters, write_parameters_file
 from pm5dyn_ros.offline.bagio import prepare_output
 from pm5dyn_ros.offline.ident_bag import DataOptions, IdentificationData
 from pm5dyn_ros.offline.ident_bag import read_identification_data
 from pm5dyn_ros.offline.plots import PlotError
 
-OUTPUTS = ('identified.yaml', 'report.json', 'fit.png')
+OUTPUTS = ('identified.yaml', 'identified_wls.yaml', 'report.json', 'fit.png')
 SOURCES = ('consistent', 'wls')
 LEGS = 5
 
@@ -83,22 +94,32 @@ class Fit:
 
 @dataclass(frozen=True, eq=False)
 class IdentifyReport:
-    """What ``identify_bags`` found and wrote."""
+    """
+    What ``identify_bags`` found and wrote.
+
+    ``identified`` is None when no valid model could be written; ``failure`` the error
+    the command exits with (after writing), or None; ``files`` what was written.
+    """
 
     result: IdentificationResult
-    identified: IdentifiedParameters
+    identified: Optional[IdentifiedParameters]
     fit: Fit
     validation: List[Fit]
     files: Dict[str, Path]
+    failure: Optional[IdentificationError] = None
 
     def summary(self) -> Dict[str, Any]:
         """Return report.json's content."""
         out = self.result.summary()
-        out['written_model'] = {
-            'file': str(self.files['identified.yaml']), 'source': self.identified.source,
-            'identified': list(self.identified.identified),
-            'kept_cad': list(self.identified.kept_cad), 'moved': list(self.identified.moved),
-            'fixed': list(self.identified.fixed)}
+        ident = self.identified
+        if ident is not None:
+            out['written_model'] = {
+                'file': str(self.files['parameters']), 'source': ident.source,
+                'identified': list(ident.identified), 'kept_cad': list(ident.kept_cad),
+                'moved': list(ident.moved), 'fixed': list(ident.fixed)}
+        if self.failure is not None:
+            out['failure'] = {'code': self.failure.code.name.lower(),
+                              'message': str(self.failure)}
         out['fit'] = self.fit.summary()
         out['validation'] = [v.summary() for v in self.validation]
         return out
@@ -114,14 +135,15 @@ class IdentifyReport:
         def row(label: str, values: Sequence[float]) -> str:
             return f'  {label:<44}' + ''.join(f'{v:10.4g}' for v in values)
 
+        source = 'not written' if self.identified is None else self.identified.source
         lines += [row('identification data, CAD model', self.fit.rms(self.fit.cad)),
                   row('identification data, WLS estimate', r.residual_rms),
-                  row(f'identification data, written ({self.identified.source})',
+                  row(f'identification data, identified ({source})',
                       self.fit.rms(self.fit.identified))]
         for v in self.validation:
             lines += [row(f'{Path(v.name).name}, CAD model', v.rms(v.cad)),
                       row(f'{Path(v.name).name}, identified', v.rms(v.identified))]
-        if self.identified.moved:
+        if self.identified is not None and self.identified.moved:
             lines += ['', 'unseen parameters moved from CAD for consistency: '
                       + ', '.join(self.identified.moved)]
         return '\n'.join(lines)
@@ -178,24 +200,52 @@ def identify_bags(bags: Sequence[Path], model: Model, out_dir: Path,
     result = identify(model, data.x, data.xd, data.xdd, data.f,
                       data.force if data.loaded else None,
                       data.moment if data.loaded else None, data.in_platform,
-                      max_condition=options.max_condition)
-    identified = identified_parameters(result, model, options.source)
-    fit = Fit(', '.join(map(str, bags)), data, predict(model, data),
-              predict(identified.model, data))
+                      max_condition=options.max_condition,
+                      consistent=options.source == 'consistent', progress=say)
+    identified, failure, name = _written(result, model, options.source)
+    if failure is not None:
+        say(f'{failure}')
+    predicted = (identified.model if identified is not None
+                 else complete_model(model, wls_standard(result)))
+    fit = Fit(', '.join(map(str, bags)), data, predict(model, data), predict(predicted, data))
     validation = []
     for bag in validate:
         say(f'validating on {bag}')
         v = read_identification_data(bag, model, options.data)
-        validation.append(Fit(str(bag), v, predict(model, v), predict(identified.model, v)))
+        validation.append(Fit(str(bag), v, predict(model, v), predict(predicted, v)))
     out_dir.mkdir(parents=True, exist_ok=True)
-    report = IdentifyReport(result, identified, fit, validation, files)
-    write_parameters_file(files['identified.yaml'], identified.parameters, comment=[
-        f'Identified by pm5dyn-identify from {data.source} ({data.samples} samples,',
-        f'{identified.source} estimate, condition number {result.condition_number:.4g}).',
-        'Parameters the data cannot see keep their CAD value; report.json lists them.'])
+    written: Dict[str, Path] = {}
+    if identified is not None:
+        written['parameters'] = files[name]
+        write_parameters_file(files[name], identified.parameters, comment=[
+            f'Identified by pm5dyn-identify from {data.source} ({data.samples} samples,',
+            f'{identified.source} estimate, condition number {result.condition_number:.4g}).',
+            'Parameters the data cannot see keep their CAD value; report.json lists them.'])
+    written.update({'report.json': files['report.json'], 'fit.png': files['fit.png']})
+    report = IdentifyReport(result, identified, fit, validation, written, failure)
     files['report.json'].write_text(json.dumps(report.summary(), indent=1) + '\n')
     plot_fit(files['fit.png'], fit, validation[0] if validation else None)
     return report
+
+
+def _written(result: IdentificationResult, model: Model, source: str
+             ) -> Tuple[Optional[IdentifiedParameters], Optional[IdentificationError], str]:
+    """
+    Return (what to write, the failure to exit with, the file name).
+
+    The consistent estimate into identified.yaml; when it failed, the WLS estimate into
+    identified_wls.yaml; a WLS estimate that is no valid model: nothing.
+    """
+    failure = None
+    if source == 'consistent':
+        if result.consistent_error is None:
+            return identified_parameters(result, model, 'consistent'), None, 'identified.yaml'
+        failure = result.consistent_error
+    name = 'identified.yaml' if failure is None else 'identified_wls.yaml'
+    try:
+        return identified_parameters(result, model, 'wls'), failure, name
+    except IdentificationError as exc:
+        return None, failure or exc, name
 
 
 def plot_fit(path: Path, fit: Fit, validation: Optional[Fit]) -> None:

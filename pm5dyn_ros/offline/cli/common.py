@@ -45,7 +45,7 @@ class ExitCode(enum.IntEnum):
     CORRUPT = 4          # input bag damaged; what was computed before the damage is kept
     OUTPUT = 5           # output exists (no --force) or cannot be written
     PARAMETERS = 6       # the --params file is unreadable or describes an invalid model
-    DEPENDENCY = 7       # a Python package the tool needs (rosbags) is not installed
+    DEPENDENCY = 7       # a Python package the tool needs (rosbags, cvxpy) is not installed
     DATA = 8             # identification: NaN, samples the model cannot compute, too few
     NOT_EXCITED = 9      # identification: the data do not excite some base parameters
     FIT = 10             # identification: the consistent fit failed or gives no valid model
@@ -61,6 +61,7 @@ _IDENTIFICATION = {
     IdentificationErrorCode.ILL_CONDITIONED: ExitCode.NOT_EXCITED,
     IdentificationErrorCode.NOT_CONVERGED: ExitCode.FIT,
     IdentificationErrorCode.INCONSISTENT_MODEL: ExitCode.FIT,
+    IdentificationErrorCode.MISSING_DEPENDENCY: ExitCode.DEPENDENCY,
 }
 
 

@@ -109,6 +109,8 @@ def main(argv: List[str]) -> int:
     report = identify_bags(args.bags, model, args.out, options, args.validate, say)
     print(report.text())
     print('wrote ' + ', '.join(str(path) for path in report.files.values()))
+    if report.failure is not None:
+        raise report.failure
     return ExitCode.OK
 
 
