@@ -29,10 +29,6 @@ from pm5dyn_ros.ident.consistent import (
     consistent_estimate, ConsistentEstimate, ConsistentFitError,
 )
 from pm5dyn_ros.ident.estimate import identify
-from pm5dyn_ros.ident.result import IdentificationResult
-from pm5dyn_ros.ident.wls import (
-    check_data, excitation_check, LegFactors, weighted_least_squares,
-)
 from pm5dyn_ros.ident.excitation import (
     design_excitation, ExcitationLimits, ExcitationTrajectory, trajectory_limits,
 )
@@ -44,6 +40,10 @@ from pm5dyn_ros.ident.regressor import (
     IdentificationError, IdentificationErrorCode, model_with_parameters, NUM_STANDARD,
     PARAMETER_NAMES, Regressor, regressor, regressor_batch, STANDARD_PARAMETERS,
     standard_parameters, StandardParameter,
+)
+from pm5dyn_ros.ident.result import IdentificationResult
+from pm5dyn_ros.ident.wls import (
+    check_data, excitation_check, LegFactors, weighted_least_squares,
 )
 
 __all__ = [

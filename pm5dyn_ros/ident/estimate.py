@@ -31,7 +31,7 @@ import numpy as np
 from pm5dyn_ros.core import Model, Status, WrenchFrame
 from pm5dyn_ros.ident.base import base_parameters, BaseParameters
 from pm5dyn_ros.ident.consistent import (
-    ConsistentEstimate, ConsistentFitError, consistent_estimate, INACTIVE_NAMES,
+    consistent_estimate, ConsistentEstimate, ConsistentFitError, INACTIVE_NAMES,
     inactive_values, min_eigenvalue,
 )
 from pm5dyn_ros.ident.regressor import (

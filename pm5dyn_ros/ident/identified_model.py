@@ -28,9 +28,9 @@ in the null space of K; two are offered (docs/identification.md section 5):
 pi is converted to the ``Model`` fields (``regressor.model_with_parameters``). The
 inertia elements with no effect on the forces come from the consistent fit, or (WLS)
 are scaled with the one that acts, so a tensor keeps its CAD shape: the UPS bodies' I_zz
-with their transverse inertia, the base cross's whole tensor with its I_xx. The result is checked by
-``model_from_parameters`` (every rule, the home pose included), and written as a ROS 2
-parameters file that ``model_from_yaml`` loads back equal.
+with their transverse inertia, the base cross's whole tensor with its I_xx. The result
+is checked by ``model_from_parameters`` (every rule, the home pose included), and
+written as a ROS 2 parameters file that ``model_from_yaml`` loads back equal.
 """
 
 from __future__ import annotations

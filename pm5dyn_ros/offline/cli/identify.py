@@ -21,8 +21,8 @@ import sys
 from typing import List, Optional, Sequence
 
 from pm5dyn_ros.core import default_model, model_from_yaml
-from pm5dyn_ros.ident.wls import DEFAULT_MAX_CONDITION
 from pm5dyn_ros.ident.joint_data import DifferentiationOptions, FILTERS
+from pm5dyn_ros.ident.wls import DEFAULT_MAX_CONDITION
 from pm5dyn_ros.offline.bagtopics import BagTopics
 from pm5dyn_ros.offline.cli.common import add_pairing_options, ExitCode, pairing_config, run
 from pm5dyn_ros.offline.ident_bag import DataOptions
