@@ -35,15 +35,18 @@ parallel-axis term). ``f_0`` is f(pi_0) minus the same forces without the wrench
 
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, replace
 import enum
 import functools
+import os
 from typing import Dict, Optional, Sequence, Tuple, Union
 
 import numpy as np
 from pm5dyn_ros.core import (
-    Body, default_model, inverse_dynamics_batch, Model, Pm5dynError, WrenchFrame,
+    Body, default_model, inverse_dynamics_batch, kernel, Model, Pm5dynError, WrenchFrame,
 )
+from pm5dyn_ros.core.dynamics import solve_rows
 
 NUM_LEGS = 5
 
@@ -330,15 +333,30 @@ def regressor_batch(model: Model, x: np.ndarray, xd: np.ndarray, xdd: np.ndarray
     """
     cols = tuple(range(NUM_STANDARD)) if columns is None else tuple(int(c) for c in columns)
     pi0, scale, reference, perturbed = _column_models(model)
-
-    def forces(m: Model) -> Tuple[np.ndarray, np.ndarray]:
-        res = inverse_dynamics_batch(m, x, xd, xdd, force, moment, frame)
-        return res.f.reshape(-1), np.asarray(res.status)
-
-    f0, status = forces(reference)
+    res = inverse_dynamics_batch(reference, x, xd, xdd, force, moment, frame)
+    f0, status = res.f.reshape(-1), np.asarray(res.status)
+    # The columns need only the forces: the kernel's rows of one input array, computed
+    # in threads (the compiled kernel releases the GIL).
+    n = f0.shape[0] // NUM_LEGS
+    inputs = np.zeros((n, kernel.INPUT_WIDTH))
+    inputs[:, 0:5], inputs[:, 5:10], inputs[:, 10:15] = x, xd, xdd
+    if force is not None:
+        inputs[:, 15:18] = force
+    if moment is not None:
+        inputs[:, 18:21] = moment
+    inputs[:, 21] = (frame is WrenchFrame.PLATFORM if isinstance(frame, WrenchFrame)
+                     else np.asarray(frame, dtype=bool))
     y = np.empty((f0.shape[0], len(cols)))
-    for c, j in enumerate(cols):
-        y[:, c] = (forces(perturbed[j])[0] - f0) / scale[j]
+
+    def column(c: int) -> None:
+        j = cols[c]
+        y[:, c] = solve_rows(perturbed[j], inputs)[:, 0:NUM_LEGS].reshape(-1)
+        y[:, c] -= f0
+        y[:, c] /= scale[j]
+
+    with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
+        list(pool.map(column, range(len(cols))))
+    y[np.repeat(status != 0, NUM_LEGS)] = np.nan
     # f_0 is the external wrench's share: the same model with and without the wrench.
     if force is None and moment is None:
         offset = np.zeros_like(f0)

@@ -35,6 +35,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
+import struct
 from typing import Any, Callable, Dict, List, Optional, Tuple
 
 import numpy as np
@@ -97,50 +98,115 @@ class IdentificationData:
         return int(self.stamps_ns.shape[0])
 
 
-class _JointStates:
-    """The measured joint states of a bag, in leg order, checked field by field."""
+_U32 = struct.Struct('<I')
+_HEAD = struct.Struct('<iII')  # stamp sec, nanosec, frame_id length
 
-    def __init__(self, names: Tuple[str, ...], positions: bool) -> None:
+
+def _fast_joint_state(data: bytes) -> Tuple[int, Tuple[str, ...], List[np.ndarray]]:
+    """
+    Return (stamp ns, names, [position, velocity, effort]) of little-endian CDR bytes.
+
+    The layout (offsets from byte 4, each field aligned to its size): stamp, frame_id,
+    the names (count, then length-prefixed strings), three double sequences (count,
+    then the values aligned to 8). Raises ValueError on other bytes.
+    """
+    if len(data) < 16 or data[0] != 0 or data[1] != 1:
+        raise ValueError('not little-endian CDR')
+    sec, nanosec, length = _HEAD.unpack_from(data, 4)
+    pos = 16 + length
+    pos += -(pos - 4) % 4
+    (count,), pos = _U32.unpack_from(data, pos), pos + 4
+    names = []
+    for _ in range(count):
+        pos += -(pos - 4) % 4
+        (length,), pos = _U32.unpack_from(data, pos), pos + 4
+        names.append(data[pos:pos + length - 1].decode())
+        pos += length
+    arrays = []
+    for _ in range(3):
+        pos += -(pos - 4) % 4
+        (size,), pos = _U32.unpack_from(data, pos), pos + 4
+        if size:
+            pos += -(pos - 4) % 8
+        arrays.append(np.frombuffer(data, '<f8', size, pos))
+        pos += 8 * size
+    if pos > len(data) or len(data) - pos >= 8:
+        raise ValueError('trailing or missing bytes')
+    return sec * NS_PER_S + nanosec, tuple(names), arrays
+
+
+class _JointStates:
+    """
+    The measured joint states of a bag, in leg order, checked field by field.
+
+    Messages are decoded by ``_fast_joint_state``, checked against rosbags on the first
+    message; where the two differ (or the fast one fails) rosbags decodes.
+    """
+
+    def __init__(self, names: Tuple[str, ...], positions: bool, typestore: Any,
+                 msgtype: str) -> None:
         self.names, self.positions = names, positions
         self.stamps: List[int] = []
-        self.effort: List[List[float]] = []
-        self.position: List[List[float]] = []
+        self.effort: List[np.ndarray] = []
+        self.position: List[np.ndarray] = []
         self._order: Optional[List[int]] = None
         self._seen: Tuple[str, ...] = ()
+        self._slow = lambda data: typestore.deserialize_cdr(data, msgtype)
+        self._fast: Optional[bool] = None
 
-    def add(self, msg: Any) -> None:
-        stamp = int(msg.header.stamp.sec) * NS_PER_S + int(msg.header.stamp.nanosec)
-        where = f'{MEASURED_JOINT_STATE} at stamp {stamp / NS_PER_S:.9f} s'
-        names = tuple(msg.name)
+    def _decode(self, data: bytes) -> Tuple[int, Tuple[str, ...], List[np.ndarray]]:
+        if self._fast is not False:
+            try:
+                fast = _fast_joint_state(data)
+            except (ValueError, struct.error, UnicodeDecodeError):
+                fast = None
+            if fast is not None and self._fast:
+                return fast
+        msg = self._slow(data)
+        slow = (int(msg.header.stamp.sec) * NS_PER_S + int(msg.header.stamp.nanosec),
+                tuple(msg.name), [np.asarray(msg.position, dtype=np.float64),
+                                  np.asarray(msg.velocity, dtype=np.float64),
+                                  np.asarray(msg.effort, dtype=np.float64)])
+        if self._fast is None:
+            self._fast = fast is not None and fast[:2] == slow[:2] and all(
+                np.array_equal(a, b, equal_nan=True) for a, b in zip(fast[2], slow[2]))
+        return slow
+
+    def add(self, data: bytes) -> None:
+        stamp, names, (position, _, effort) = self._decode(data)
         if names != self._seen:
             missing = [n for n in self.names if n not in names]
             if missing:
                 raise IdentificationError(
                     IdentificationErrorCode.BAD_INPUT,
-                    f'{where}: joints {missing} missing from name {list(names)} (set '
-                    '--joint-names to the five actuators, legs 1..5)')
+                    f'{self._where(stamp)}: joints {missing} missing from name '
+                    f'{list(names)} (set --joint-names to the five actuators, legs 1..5)')
             self._order, self._seen = [names.index(n) for n in self.names], names
         order = self._order
-        self.effort.append(self._values(msg.effort, 'effort', where, order, len(names)))
+        self.effort.append(self._values(effort, 'effort', stamp, order, len(names)))
         if self.positions:
-            self.position.append(self._values(msg.position, 'position', where, order,
+            self.position.append(self._values(position, 'position', stamp, order,
                                               len(names)))
         self.stamps.append(stamp)
 
-    def _values(self, array: Any, what: str, where: str, order: List[int],
-                count: int) -> List[float]:
-        values = np.asarray(array, dtype=np.float64)
+    @staticmethod
+    def _where(stamp: int) -> str:
+        return f'{MEASURED_JOINT_STATE} at stamp {stamp / NS_PER_S:.9f} s'
+
+    def _values(self, values: np.ndarray, what: str, stamp: int, order: List[int],
+                count: int) -> np.ndarray:
         if values.shape != (count,):
             raise IdentificationError(
                 IdentificationErrorCode.BAD_INPUT,
-                f'{where}: {what} has {values.size} values for {count} names')
+                f'{self._where(stamp)}: {what} has {values.size} values for {count} names')
         picked = values[order]
         if not np.isfinite(picked).all():
             k = int(np.flatnonzero(~np.isfinite(picked))[0])
             raise IdentificationError(
                 IdentificationErrorCode.NAN_IN_DATA,
-                f'{where}: {what}[{order[k]}] ({self.names[k]}) = {float(picked[k])!r}')
-        return picked.tolist()
+                f'{self._where(stamp)}: {what}[{order[k]}] ({self.names[k]}) = '
+                f'{float(picked[k])!r}')
+        return picked
 
 
 def read_identification_data(path: Path, model: Model, options: DataOptions,
@@ -152,7 +218,6 @@ def read_identification_data(path: Path, model: Model, options: DataOptions,
     motion_topics = {} if options.from_joint_positions else topics.types(MOTION_INPUTS)
     kinds = dict(zip(motion_topics, (POSE, TWIST, ACCEL)))
     processor = DynamicsProcessor(model, config)
-    joints = _JointStates(tuple(config.joint_names), options.from_joint_positions)
     samples: List[Sample] = []
     lookups: List[WrenchLookup] = []
     with BagReader(path) as reader:
@@ -163,22 +228,25 @@ def read_identification_data(path: Path, model: Model, options: DataOptions,
             reader.require(wanted)
         total = reader.message_count(wanted)
         counts = dict.fromkeys(wanted, 0)
-        joint_type = wanted[joint_topic]
-        for done, item in enumerate(reader.messages(wanted, raw=True), 1):
-            topic = item.topic
-            counts[topic] += 1
-            if topic == joint_topic:
-                joints.add(reader.typestore.deserialize_cdr(item.msg, joint_type))
-                if options.from_joint_positions:
-                    lookups.append(processor.wrench_at(joints.stamps[-1]))
-            elif topic == wrench_topic:
-                processor.add_wrench(cdr.decode_wrench_stamped(item.msg))
-            else:
-                sample = processor.pair(kinds[topic], _DECODERS[kinds[topic]](item.msg))
-                if sample is not None:
-                    samples.append(sample)
-                    lookups.append(processor.wrench_at(sample.stamp_ns))
-            if progress is not None and done % 4096 == 0:
+        joints = _JointStates(tuple(config.joint_names), options.from_joint_positions,
+                              reader.typestore, wanted[joint_topic])
+        done = 0
+        for batch in reader.raw_batches(wanted):
+            for topic, _, data in batch:
+                counts[topic] += 1
+                if topic == joint_topic:
+                    joints.add(data)
+                    if options.from_joint_positions:
+                        lookups.append(processor.wrench_at(joints.stamps[-1]))
+                elif topic == wrench_topic:
+                    processor.add_wrench(cdr.decode_wrench_stamped(data))
+                else:
+                    sample = processor.pair(kinds[topic], _DECODERS[kinds[topic]](data))
+                    if sample is not None:
+                        samples.append(sample)
+                        lookups.append(processor.wrench_at(sample.stamp_ns))
+            done += len(batch)
+            if progress is not None:
                 progress(done, total)
         processor.flush()
     if progress is not None:
