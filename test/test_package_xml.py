@@ -39,7 +39,7 @@ ROSDEP = {
     'cvxpy': 'python3-cvxpy-pip',  # the same (it brings the Clarabel solver)
 }
 LOCAL = {'pm5dyn_ros', 'reference_dynamics', 'conftest', 'offline_helpers', 'ros_processes',
-         'rosbags_messages'}
+         'rosbags_messages', 'ident_cases'}
 
 
 def _imports(folder: str) -> set:

@@ -70,6 +70,7 @@ from pm5dyn_ros.ident.regressor import (
     IdentificationError, IdentificationErrorCode, INDEX, NUM_STANDARD, parameter_scale,
     standard_parameters,
 )
+import scipy.linalg
 
 #: The smallest eigenvalue of each CAD-scaled pseudo-inertia (strict consistency) in
 #: stage 1 and in stage 2 (smaller, so that stage 1's result is well inside stage 2's set).
@@ -268,12 +269,14 @@ def consistent_estimate(base: BaseParameters, a_mat: np.ndarray, pi_wls: np.ndar
     m_2 = np.zeros((NUM_STANDARD, len(dep)))
     m_2[ind] = -base.beta
     m_2[dep, np.arange(len(dep))] = 1.0
-    scale_b = np.maximum(np.abs(base.values(v_cad[:NUM_STANDARD])), scale[ind])
     free_scale = np.concatenate([scale[dep], scale[NUM_STANDARD:]])
     free_cad = np.concatenate([v_cad[dep], v_cad[NUM_STANDARD:]]) / free_scale
-    b, q = cp.Variable(len(ind)), cp.Variable(free_scale.size)
+    # pi_b = pi_wls + A^-1 u: u is the distance from the WLS estimate in its sigmas, so
+    # the data term is |u| whatever the noise level and the units.
+    l_mat = scipy.linalg.inv(a_mat)
+    u, q = cp.Variable(len(ind)), cp.Variable(free_scale.size)
     free = cp.multiply(free_scale, q)
-    pi = m_b @ cp.multiply(scale_b, b) + m_2 @ free[:len(dep)]
+    pi = m_b @ (pi_wls + l_mat @ u) + m_2 @ free[:len(dep)]
     v = cp.hstack([pi, free[len(dep):]])
     lower = [INDEX[f'{body}.ml'] for body in _RODS] + list(range(_FIRST_DRIVE, NUM_STANDARD))
     constraints = [pi[lower] >= 0.0]
@@ -281,8 +284,7 @@ def consistent_estimate(base: BaseParameters, a_mat: np.ndarray, pi_wls: np.ndar
         j = cp.bmat(rows) if len(rows) > 1 else cp.reshape(rows[0][0], (1, 1), order='C')
         dd = np.diag(d)
         constraints.append(dd @ j @ dd >> MARGIN * np.eye(d.size))
-    data = (a_mat * scale_b[None, :]) @ b - a_mat @ pi_wls
-    problem = cp.Problem(cp.Minimize(cp.norm(cp.hstack([data, (q - free_cad) / prior_unseen]),
+    problem = cp.Problem(cp.Minimize(cp.norm(cp.hstack([u, (q - free_cad) / prior_unseen]),
                                              2)), constraints)
     try:
         problem.solve(solver=cp.CLARABEL, tol_gap_abs=SOLVER_TOLERANCE,
@@ -303,5 +305,5 @@ def consistent_estimate(base: BaseParameters, a_mat: np.ndarray, pi_wls: np.ndar
             '--excitation)', stage='solve', status=status, seconds=seconds)
     values = pi.value.copy()
     values[lower] = np.maximum(values[lower], 0.0)  # bounds met to the solver's tolerance
-    return (values, free.value[len(dep):], float(np.linalg.norm(data.value)), iterations,
+    return (values, free.value[len(dep):], float(np.linalg.norm(u.value)), iterations,
             seconds, status)
