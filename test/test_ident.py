@@ -184,11 +184,15 @@ def test_base_parameters_count_and_regrouping(model: Model) -> None:
 
 def test_excitation_is_analytic_periodic_and_at_rest_at_the_start(model: Model) -> None:
     """xd, xdd are the derivatives of x; the period starts and ends at home at rest."""
+    calls: list = []
     traj = design_excitation(model, period=4.0, harmonics=3, max_iterations=2,
-                             design_samples=40, check_samples=200)
+                             design_samples=40, check_samples=200,
+                             progress=lambda done, total: calls.append((done, total)))
     again = design_excitation(model, period=4.0, harmonics=3, max_iterations=2,
                               design_samples=40, check_samples=200)
     assert np.array_equal(traj.sine, again.sine) and np.array_equal(traj.cosine, again.cosine)
+    assert calls[-1] == (2, 2) and len(calls) >= 2  # the design reports its iterations
+    assert all(a[0] <= b[0] for a, b in zip(calls, calls[1:]))
     t = np.linspace(0.0, 4.0, 9)
     h = 1e-5
     x, xd, xdd = traj.sample(t)

@@ -46,7 +46,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 import math
 import time
-from typing import Optional, Tuple
+from typing import Callable, Optional, Tuple
 
 import numpy as np
 from pm5dyn_ros.core import inverse_dynamics_batch, Model, Status
@@ -204,7 +204,9 @@ def design_excitation(model: Model, period: float = DEFAULT_PERIOD,
                       max_leg_acceleration: Optional[float] = 4.0,
                       rest_at_start: bool = True, design_samples: int = 80,
                       check_samples: int = 1000, max_iterations: int = 40,
-                      base: Optional[BaseParameters] = None) -> ExcitationTrajectory:
+                      base: Optional[BaseParameters] = None,
+                      progress: Optional[Callable[[int, int], None]] = None
+                      ) -> ExcitationTrajectory:
     """
     Return an excitation trajectory with a minimal base-regressor condition number.
 
@@ -216,8 +218,9 @@ def design_excitation(model: Model, period: float = DEFAULT_PERIOD,
     The regressor is stacked over ``design_samples`` points of one period, the limits
     checked at ``check_samples``; ``max_iterations`` bounds the SLSQP iterations (about
     0.3 s each with the defaults: 10-20 s in all on an idle 2-core machine).
-    Raises IdentificationError (ILL_CONDITIONED) when the random start, shrunk inside
-    the limits, does not excite every base parameter.
+    ``progress(done, max_iterations)`` is called after each SLSQP iteration (and with
+    done = max_iterations at the end). Raises IdentificationError (ILL_CONDITIONED) when
+    the random start, shrunk inside the limits, does not excite every base parameter.
     """
     if period <= 0.0 or harmonics < 1 or (rest_at_start and harmonics < 3):
         raise ValueError('need period > 0 and harmonics >= 1 (>= 3 with rest_at_start)')
@@ -299,10 +302,20 @@ def design_excitation(model: Model, period: float = DEFAULT_PERIOD,
         raise IdentificationError(IdentificationErrorCode.ILL_CONDITIONED,
                                   'the random start does not excite every base parameter; '
                                   'try another seed or more harmonics')
+    done = [0]
+
+    def iteration(_: np.ndarray) -> None:
+        done[0] += 1
+        if progress is not None:
+            progress(min(done[0], max_iterations), max_iterations)
+
     sol = scipy.optimize.minimize(objective, v, method='SLSQP',
                                   bounds=[(-1.0, 1.0)] * coef.size,
                                   constraints=[{'type': 'ineq', 'fun': smooth_min}],
-                                  options={'maxiter': max_iterations, 'eps': 1e-6})
+                                  options={'maxiter': max_iterations, 'eps': 1e-6},
+                                  callback=iteration)
+    if progress is not None:
+        progress(max_iterations, max_iterations)
     iterations = int(sol.nit)
     if np.all(np.isfinite(sol.x)) and objective(sol.x) < objective(v):
         v = sol.x

@@ -104,11 +104,14 @@ def main(argv: List[str]) -> int:
         from pm5dyn_ros.ident import design_excitation
         print(f'designing the excitation (period {args.period:g} s, {args.harmonics} '
               f'harmonics, seed {args.seed}) ...', file=sys.stderr)
+        bar = Progress(sys.stderr, f'{PROG}: design iterations')
         try:
             design = design_excitation(model, period=args.period, harmonics=args.harmonics,
-                                       seed=args.seed)
+                                       seed=args.seed, progress=bar.update)
         except ValueError as exc:
             p.error(str(exc))
+        finally:
+            bar.close()
         motion = design.sample
         duration = design.period if args.duration is None else args.duration
         lim = design.limits
