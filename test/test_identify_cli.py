@@ -24,10 +24,12 @@ states, and feeds the identified model back into the closed loop.
 import json
 import math
 from pathlib import Path
+import subprocess
+import sys
 from typing import Tuple
 
 import numpy as np
-from offline_helpers import check, run_module
+from offline_helpers import check, ROOT, run_module
 from pm5dyn_ros.codec import builders
 from pm5dyn_ros.codec.message_classes import MessageTypes
 from pm5dyn_ros.codec.topics import MEASURED_JOINT_STATE, MOTION_INPUTS
@@ -235,3 +237,53 @@ def test_twin_data_identified_and_fed_back_tracks_like_the_exact_model(
           f'{fed_back * 1e6:.2f} um, CAD {cad * 1e6:.1f} um')
     assert fed_back < 1.5 * exact
     assert cad > 20.0 * exact
+
+
+def test_failed_consistent_fit_still_writes_the_wls_outputs(
+        tmp_path: Path, model: Model, bags: Tuple[Path, Path, Model]) -> None:
+    """
+    The consistent fit cannot run: report.json, fit.png, identified_wls.yaml, exit 10.
+
+    The CAD file's platform cross is a flat disc (a valid model on the consistency
+    boundary, which cannot anchor the fit); the WLS result is written under a name that
+    says so, and the failure is named in report.json and on stderr.
+    """
+    fit, check_bag, _ = bags
+    params = dict(model_parameters(model))
+    params['model.upu_platform_cross.inertia'] = (0.001, 0.001, 0.002, 0.0, 0.0, 0.0)
+    cad = tmp_path / 'flat.yaml'
+    write_parameters_file(cad, params)
+    out = tmp_path / 'out'
+    r = run_module('identify', fit, '--out', out, '--params', cad, '--validate', check_bag,
+                   '--quiet')
+    check(r, ExitCode.FIT, 'not_converged', 'upu_platform_cross', '--params')
+    assert not (out / 'identified.yaml').exists()
+    wls = model_from_yaml(out / 'identified_wls.yaml')
+    report = json.loads((out / 'report.json').read_text())
+    assert report['failure']['code'] == 'not_converged'
+    assert report['consistent_failure']['stage'] == 'setup'
+    assert report['written_model']['source'] == 'wls'
+    assert max(report['validation'][0]['residual_rms_identified']) < 1.2 * NOISE
+    assert wls.platform.mass != model.platform.mass
+    assert (out / 'fit.png').read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+
+
+def test_wls_does_not_need_the_solver_and_a_missing_solver_exits_7(
+        tmp_path: Path, bags: Tuple[Path, Path, Model]) -> None:
+    """Without cvxpy: --estimate wls succeeds; the default writes the WLS outputs, exit 7."""
+    fit, _, _ = bags
+    code = ('import sys; sys.modules["cvxpy"] = None; '
+            'from pm5dyn_ros.offline.cli.identify import entry; sys.exit(entry(sys.argv[1:]))')
+
+    def identify(out: Path, *extra: str) -> subprocess.CompletedProcess:
+        return subprocess.run([sys.executable, '-c', code, str(fit), '--out', str(out),
+                               '--quiet', *extra], cwd=ROOT, capture_output=True, text=True,
+                              timeout=300)
+
+    r = identify(tmp_path / 'wls', '--estimate', 'wls')
+    assert r.returncode == 0, r.stderr
+    assert model_from_yaml(tmp_path / 'wls' / 'identified.yaml')
+    r = identify(tmp_path / 'consistent')
+    check(r, ExitCode.DEPENDENCY, 'cvxpy', 'pip install cvxpy')
+    assert (tmp_path / 'consistent' / 'identified_wls.yaml').exists()
+    assert (tmp_path / 'consistent' / 'report.json').exists()
