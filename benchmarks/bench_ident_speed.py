@@ -32,12 +32,12 @@ import sys
 import tempfile
 import time
 
-import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / 'test'))
 
 from ident_cases import random_machine  # noqa: E402
+import numpy as np  # noqa: E402
 from pm5dyn_ros.core import default_model  # noqa: E402
 from pm5dyn_ros.ident import design_excitation  # noqa: E402
 from pm5dyn_ros.offline.input_bag import (  # noqa: E402

@@ -32,13 +32,13 @@ import platform
 import sys
 import time
 
-import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', 'test'))
 
 from ident_cases import (  # noqa: E402
     KINDS, random_machine, run_case, trajectory, validation_states,
 )
+import numpy as np  # noqa: E402
 from pm5dyn_ros.core import default_model, kernel  # noqa: E402
 from pm5dyn_ros.ident import design_excitation  # noqa: E402
 

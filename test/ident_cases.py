@@ -33,7 +33,7 @@ from pm5dyn_ros.core import (
     ModelError,
 )
 from pm5dyn_ros.ident import (
-    ExcitationTrajectory, identified_parameters, identify, IdentificationError,
+    ExcitationTrajectory, IdentificationError, identified_parameters, identify,
     trajectory_limits,
 )
 from pm5dyn_ros.paper import circle_trajectory

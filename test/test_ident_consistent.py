@@ -33,7 +33,7 @@ from pm5dyn_ros.ident.consistent import (
     ConsistentFitError, inactive_values, min_eigenvalue, pseudo_inertias,
 )
 from pm5dyn_ros.ident.identified_model import nested_parameters, wls_standard
-from pm5dyn_ros.ident.regressor import IdentificationErrorCode, model_with_parameters
+from pm5dyn_ros.ident.regressor import IdentificationErrorCode, INDEX
 import pytest
 import reference_dynamics as rd
 
@@ -57,18 +57,13 @@ def test_pseudo_inertias_are_positive_exactly_for_valid_bodies() -> None:
     with pytest.raises(ModelError):
         model_from_parameters(params)
     v = _values(cad)
-    v[standard_index('upu_platform_cross.I_zz')] = 0.0025
-    v[standard_index('upu_platform_cross.I_xx')] = 0.001
-    v[standard_index('upu_platform_cross.I_yy')] = 0.001
+    v[INDEX['upu_platform_cross.I_zz']] = 0.0025
+    v[INDEX['upu_platform_cross.I_xx']] = 0.001
+    v[INDEX['upu_platform_cross.I_yy']] = 0.001
     worst = {label: np.linalg.eigvalsh(np.array(rows))[0] for label, rows in pseudo_inertias(v)}
     assert worst['upu_platform_cross'] < 0.0
     assert all(e > 0.0 for label, e in worst.items() if label != 'upu_platform_cross')
     assert min_eigenvalue(v, _values(cad)) < 0.0 < min_eigenvalue(_values(cad), _values(cad))
-
-
-def standard_index(name: str) -> int:
-    from pm5dyn_ros.ident.regressor import INDEX
-    return INDEX[name]
 
 
 def test_consistent_estimate_equals_a_consistent_wls_estimate(model: Model) -> None:
