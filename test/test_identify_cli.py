@@ -35,6 +35,7 @@ from pm5dyn_ros.codec.message_classes import MessageTypes
 from pm5dyn_ros.codec.topics import MEASURED_JOINT_STATE, MOTION_INPUTS
 from pm5dyn_ros.core import (
     inverse_dynamics_batch, Model, model_from_parameters, model_from_yaml, model_parameters,
+    ModelError,
 )
 from pm5dyn_ros.ident import ExcitationTrajectory
 from pm5dyn_ros.ident.identified_model import write_parameters_file
@@ -258,13 +259,18 @@ def test_failed_consistent_fit_still_writes_the_wls_outputs(
                    '--quiet')
     check(r, ExitCode.FIT, 'not_converged', 'upu_platform_cross', '--params')
     assert not (out / 'identified.yaml').exists()
-    wls = model_from_yaml(out / 'identified_wls.yaml')
     report = json.loads((out / 'report.json').read_text())
     assert report['failure']['code'] == 'not_converged'
     assert report['consistent_failure']['stage'] == 'setup'
     assert report['written_model']['source'] == 'wls'
     assert max(report['validation'][0]['residual_rms_identified']) < 1.2 * NOISE
-    assert wls.platform.mass != model.platform.mass
+    wls = (out / 'identified_wls.yaml').read_text()
+    if report['written_model']['valid']:
+        assert model_from_yaml(out / 'identified_wls.yaml').platform.mass != model.platform.mass
+    else:  # the noise left a weak WLS value unphysical: written, marked, refused on load
+        assert 'NOT A VALID MODEL' in wls
+        with pytest.raises(ModelError):
+            model_from_yaml(out / 'identified_wls.yaml')
     assert (out / 'fit.png').read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
 
 

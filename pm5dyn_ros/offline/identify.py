@@ -44,7 +44,7 @@ from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 from pm5dyn_ros.codec.stamps import NS_PER_S
-from pm5dyn_ros.core import inverse_dynamics_batch, Model
+from pm5dyn_ros.core import inverse_dynamics_batch, Model, model_parameters
 from pm5dyn_ros.ident import IdentificationResult, identified_parameters, identify
 from pm5dyn_ros.ident.identified_model import (
     complete_model, IdentifiedParameters, wls_standard, write_parameters_file,
@@ -112,11 +112,13 @@ class IdentifyReport:
         """Return report.json's content."""
         out = self.result.summary()
         ident = self.identified
+        out['written_model'] = {'file': str(self.files['parameters']), 'source': 'wls',
+                                'valid': ident is not None}
         if ident is not None:
-            out['written_model'] = {
-                'file': str(self.files['parameters']), 'source': ident.source,
-                'identified': list(ident.identified), 'kept_cad': list(ident.kept_cad),
-                'moved': list(ident.moved), 'fixed': list(ident.fixed)}
+            out['written_model'].update({
+                'source': ident.source, 'identified': list(ident.identified),
+                'kept_cad': list(ident.kept_cad), 'moved': list(ident.moved),
+                'fixed': list(ident.fixed)})
         if self.failure is not None:
             out['failure'] = {'code': self.failure.code.name.lower(),
                               'message': str(self.failure)}
@@ -135,7 +137,7 @@ class IdentifyReport:
         def row(label: str, values: Sequence[float]) -> str:
             return f'  {label:<44}' + ''.join(f'{v:10.4g}' for v in values)
 
-        source = 'not written' if self.identified is None else self.identified.source
+        source = 'wls, no valid model' if self.identified is None else self.identified.source
         lines += [row('identification data, CAD model', self.fit.rms(self.fit.cad)),
                   row('identification data, WLS estimate', r.residual_rms),
                   row(f'identification data, identified ({source})',
@@ -207,6 +209,16 @@ def identify_bags(bags: Sequence[Path], model: Model, out_dir: Path,
         say(f'{failure}')
     predicted = (identified.model if identified is not None
                  else complete_model(model, wls_standard(result)))
+    head = [f'Identified by pm5dyn-identify from {data.source} ({data.samples} samples,']
+    if identified is not None:
+        params = identified.parameters
+        head += [f'{identified.source} estimate, condition number '
+                 f'{result.condition_number:.4g}).',
+                 'Parameters the data cannot see keep their CAD value; report.json lists them.']
+    else:  # the WLS values, unvalidated: kept for the user, refused by the model's checks
+        params = model_parameters(predicted)
+        head += ['wls estimate). NOT A VALID MODEL, model_from_yaml and the node refuse it:',
+                 str(failure)[:200]]
     fit = Fit(', '.join(map(str, bags)), data, predict(model, data), predict(predicted, data))
     validation = []
     for bag in validate:
@@ -214,14 +226,9 @@ def identify_bags(bags: Sequence[Path], model: Model, out_dir: Path,
         v = read_identification_data(bag, model, options.data)
         validation.append(Fit(str(bag), v, predict(model, v), predict(predicted, v)))
     out_dir.mkdir(parents=True, exist_ok=True)
-    written: Dict[str, Path] = {}
-    if identified is not None:
-        written['parameters'] = files[name]
-        write_parameters_file(files[name], identified.parameters, comment=[
-            f'Identified by pm5dyn-identify from {data.source} ({data.samples} samples,',
-            f'{identified.source} estimate, condition number {result.condition_number:.4g}).',
-            'Parameters the data cannot see keep their CAD value; report.json lists them.'])
-    written.update({'report.json': files['report.json'], 'fit.png': files['fit.png']})
+    written = {'parameters': files[name], 'report.json': files['report.json'],
+               'fit.png': files['fit.png']}
+    write_parameters_file(files[name], params, comment=head)
     report = IdentifyReport(result, identified, fit, validation, written, failure)
     files['report.json'].write_text(json.dumps(report.summary(), indent=1) + '\n')
     plot_fit(files['fit.png'], fit, validation[0] if validation else None)
@@ -231,21 +238,22 @@ def identify_bags(bags: Sequence[Path], model: Model, out_dir: Path,
 def _written(result: IdentificationResult, model: Model, source: str
              ) -> Tuple[Optional[IdentifiedParameters], Optional[IdentificationError], str]:
     """
-    Return (what to write, the failure to exit with, the file name).
+    Return (the validated parameters, the failure to exit with, the file name).
 
     The consistent estimate into identified.yaml; when it failed, the WLS estimate into
-    identified_wls.yaml; a WLS estimate that is no valid model: nothing.
+    identified_wls.yaml; a WLS estimate that is no valid model (None) goes to
+    identified_wls.yaml too, marked as such.
     """
     failure = None
     if source == 'consistent':
         if result.consistent_error is None:
             return identified_parameters(result, model, 'consistent'), None, 'identified.yaml'
         failure = result.consistent_error
-    name = 'identified.yaml' if failure is None else 'identified_wls.yaml'
     try:
-        return identified_parameters(result, model, 'wls'), failure, name
+        return (identified_parameters(result, model, 'wls'), failure,
+                'identified.yaml' if failure is None else 'identified_wls.yaml')
     except IdentificationError as exc:
-        return None, failure or exc, name
+        return None, failure or exc, 'identified_wls.yaml'
 
 
 def plot_fit(path: Path, fit: Fit, validation: Optional[Fit]) -> None:
