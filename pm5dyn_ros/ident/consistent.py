@@ -41,18 +41,17 @@ the ones without effect as free variables of the LMI ("inactive", kept near CAD)
 
 Strictness: each J, scaled by the CAD model's diagonal (D J D with D = diag(J_cad)^-1/2),
 must exceed ``MARGIN`` E, so the result is a valid Model (mass > 0, I_com positive
-definite). The fit has two stages, so that the data decide everything they can see:
+definite). With pi_b = pi_wls + A^-1 u (A = R / s, cov(pi_wls) = (A^T A)^-1, so u is
+the distance from the WLS estimate in its own sigmas) and the unseen values q (the
+dependent standard parameters and the inactive elements, in units of ``prior_scale``;
+pi_1 = pi_b - beta pi_2), the fit is
 
-1. min |A (K pi - pi_wls)| subject to the LMIs with margin ``FIT_MARGIN``, A = R / s
-   (cov(pi_wls) = (A^T A)^-1): the consistent base parameters pi_b,1 nearest to the WLS
-   estimate in its own Mahalanobis metric (the WLS data cost minus a constant). When
-   pi_wls is consistent the optimum is 0 and the estimate is pi_wls, to the solver's
-   tolerance.
-2. Among the pi with K pi = pi_b,1 and the LMIs with margin ``MARGIN`` (stage 1's pi is
-   strictly inside, so this set has an interior), the one whose unseen parameters
-   (dependent or zero columns) and inactive values are nearest to CAD, each scaled by a
-   typical magnitude (``prior_scale``). The data decide what they can see; CAD, only
-   what they cannot.
+    min |[u; (q - q_cad) / p_u]|  subject to the LMIs,
+
+one second-order cone and the PSD cones. The data weigh each base parameter by its
+sigma; the prior (relative width p_u = ``prior_unseen``) decides only what the data
+cannot see. When the WLS standard vector (unseen values at CAD) is consistent, the
+optimum is u = 0, q = q_cad: the WLS estimate, to the solver's tolerance.
 
 The solver is cvxpy with Clarabel (``pip install cvxpy``), imported on first use.
 """
@@ -72,9 +71,7 @@ from pm5dyn_ros.ident.regressor import (
 )
 import scipy.linalg
 
-#: The smallest eigenvalue of each CAD-scaled pseudo-inertia (strict consistency) in
-#: stage 1 and in stage 2 (smaller, so that stage 1's result is well inside stage 2's set).
-FIT_MARGIN = 1e-4
+#: The smallest eigenvalue of each CAD-scaled pseudo-inertia (strict consistency).
 MARGIN = 1e-6
 #: Clarabel's tolerances (relative duality gap, feasibility) and iteration limit.
 SOLVER_TOLERANCE = 1e-9
@@ -228,7 +225,7 @@ def _scalings(v_cad: np.ndarray) -> List[np.ndarray]:
         j = np.array(rows, dtype=np.float64)
         d = np.diag(j)
         if not np.all(d > 0.0) or np.linalg.eigvalsh(j / np.sqrt(np.outer(d, d)))[0] <= \
-                10.0 * FIT_MARGIN:
+                100.0 * MARGIN:
             raise ConsistentFitError(
                 IdentificationErrorCode.NOT_CONVERGED,
                 f'the CAD model is not strictly physically consistent ({label}: its '
