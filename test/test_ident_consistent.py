@@ -94,18 +94,28 @@ def test_consistent_estimate_equals_a_consistent_wls_estimate(model: Model) -> N
     assert c.inactive == pytest.approx(dict(zip(c.inactive, inactive_values(model))))
 
 
-@pytest.mark.parametrize('seed, kind', [(101, 'multisine'), (102, 'circle+slow'),
-                                        (103, 'excitation')])
+@pytest.mark.parametrize('seed, kind, expected', [
+    (101, 'multisine', 'converged'), (104, 'circle+slow', 'converged'),
+    (103, 'excitation', 'converged'), (102, 'circle+slow', 'ill_conditioned')])
 def test_sweep_cases_converge_and_predict_within_half_the_noise(
-        seed: int, kind: str, excitation) -> None:
-    """Cases of the sweep benchmark: random machine, trajectory, noise; 100 Hz, 30 s."""
+        seed: int, kind: str, expected: str, excitation) -> None:
+    """
+    Cases of the sweep benchmark: random machine, trajectory, noise; 100 Hz, 30 s.
+
+    Excited data converge and predict within 0.5 sigma; the others get the named "not
+    excited" answer (seed 102: the circle and a slow multi-sine leave the platform
+    cross's I_xx unexcited), never a failed fit.
+    """
     from ident_cases import trajectory
     rng = np.random.default_rng(seed)
     true = random_machine(rng, drive=seed % 2 == 1)
     noise = float(rng.uniform(2.0, 20.0))
     states = trajectory(kind, rng, 100.0, 30.0, (excitation,))
     out = run_case(true, states, noise, rng, validation_states(rng))
-    assert out.status == 'converged', out.message
+    assert out.status == expected, out.message
+    if expected == 'ill_conditioned':
+        assert 'upu_platform_cross.I_xx' in out.message
+        return
     assert out.validation_rms < 0.5 * noise, (out.validation_rms, noise)
     assert out.cad_rms > 2.0 * out.validation_rms
 
