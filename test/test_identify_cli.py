@@ -287,8 +287,12 @@ def test_wls_does_not_need_the_solver_and_a_missing_solver_exits_7(
                               timeout=300)
 
     r = identify(tmp_path / 'wls', '--estimate', 'wls')
-    assert r.returncode == 0, r.stderr
-    assert model_from_yaml(tmp_path / 'wls' / 'identified.yaml')
+    # The WLS estimate of this noisy recording has slightly negative rotor inertias (the
+    # true ones are 0), so it is no valid model (exit 10, identified_wls.yaml); what
+    # matters here is that cvxpy was never asked for.
+    assert r.returncode in (ExitCode.OK, ExitCode.FIT) and 'cvxpy' not in r.stderr, r.stderr
+    written = 'identified.yaml' if r.returncode == ExitCode.OK else 'identified_wls.yaml'
+    assert (tmp_path / 'wls' / written).exists() and (tmp_path / 'wls' / 'fit.png').exists()
     r = identify(tmp_path / 'consistent')
     check(r, ExitCode.DEPENDENCY, 'cvxpy', 'pip install cvxpy')
     assert (tmp_path / 'consistent' / 'identified_wls.yaml').exists()
