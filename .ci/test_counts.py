@@ -16,9 +16,11 @@ Check that a test run executed the whole suite: count its JUnit XML against a re
 
 ``colcon test`` runs the suite under launch_testing's pytest plugin, where one module that
 skips at import time ends the whole collection (``1 test, 0 failures, 1 skipped``), and a
-run that collected nothing still looks green. So CI counts: the run must hold at least the
-tests of the reference run (the machine's plain pytest, which has every pip dependency),
-and each skip in it must have a reason on the allowed list. Prints the counts either way.
+run that collected nothing still looks green. So CI counts, module by module: the run must
+hold at least the tests of the reference run (the machine's plain pytest, which has every
+pip dependency) in every test module, and each skip in it must have a reason on the
+allowed list. A launch_testing module counts as one test under the plugin (its
+``generate_test_description``) however many cases it has. Prints the counts either way.
 """
 
 import argparse
@@ -28,12 +30,19 @@ from typing import List, Tuple
 import xml.etree.ElementTree as ET
 
 
-def counts(path: str) -> Tuple[int, List[str]]:
-    """Return (number of test cases, skip reasons) of a pytest JUnit XML file."""
+def counts(path: str) -> Tuple[Counter, Counter, List[str]]:
+    """Return (cases per test module, launch tests per module, skip reasons) of a JUnit XML."""
     root = ET.parse(path).getroot()
     cases = list(root.iter('testcase'))
+    modules: Counter = Counter()
+    launch: Counter = Counter()
+    for case in cases:
+        parts = case.get('classname', '').split('.') + [case.get('name', '')]
+        module = next((p for p in parts if p.startswith('test_')), '?')
+        modules[module] += 1
+        launch[module] += case.get('name', '') == module  # launch_testing's one item
     reasons = [s.get('message', '') for case in cases for s in case.iter('skipped')]
-    return len(cases), reasons
+    return modules, launch, reasons
 
 
 def main(argv: List[str]) -> int:
@@ -44,16 +53,19 @@ def main(argv: List[str]) -> int:
     p.add_argument('--allow-skip', action='append', default=[], metavar='WORD',
                    help='a skip whose reason contains WORD is allowed (repeatable)')
     args = p.parse_args(argv)
-    total, reasons = counts(args.run)
-    reference, _ = counts(args.reference)
+    modules, launch, reasons = counts(args.run)
+    reference, _, _ = counts(args.reference)
+    total = sum(modules.values())
     executed = total - len(reasons)
-    print(f'executed {executed} of {total} tests ({len(reasons)} skipped); '
-          f'the reference run holds {reference}')
+    print(f'executed {executed} of {total} tests ({len(reasons)} skipped) in {len(modules)} '
+          f'modules; the reference run holds {sum(reference.values())} in {len(reference)}')
     for reason, n in sorted(Counter(reasons).items()):
         print(f'  skipped {n}: {reason}')
     bad = [r for r in reasons if not any(word in r for word in args.allow_skip)]
-    if total < reference:
-        print(f'FAIL: {reference - total} tests of the suite were not collected')
+    short = {m: (modules[m], n) for m, n in reference.items()
+             if modules[m] < n and not launch[m]}
+    if short:
+        print(f'FAIL: tests of the suite were not collected (module: run, reference): {short}')
         return 1
     if bad:
         print(f'FAIL: {len(bad)} skips without an allowed reason ({args.allow_skip})')
