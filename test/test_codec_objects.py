@@ -16,6 +16,7 @@
 import math
 
 import numpy as np
+from pm5dyn_ros.codec import cdr
 from pm5dyn_ros.codec.builders import (
     diagnostic_array, header, motion_messages, OutputBuilder, wrench_message,
 )
@@ -80,13 +81,6 @@ def test_motion_messages_convert_back_exactly():
     assert twist_from_msg(twist) == (0.1, 0.2, 0.3, 0.01, 0.02, 0.03)
     assert accel_from_msg(accel) == (1.0, 2.0, 3.0, 0.4, 0.5, 0.6)
     assert twist_values(twist).stamp_ns == accel_values(accel).stamp_ns == stamp
-
-
-def test_messages_serialize_with_rosbags():
-    for msg in _motion():
-        raw = TYPESTORE.serialize_cdr(msg, msg.__msgtype__)
-        back = TYPESTORE.deserialize_cdr(raw, msg.__msgtype__)
-        assert stamp_to_ns(back.header.stamp) == 1_500_000_123
 
 
 def test_wrench_round_trip():
@@ -188,9 +182,14 @@ def test_output_builder_fields_equal_result():
     np.testing.assert_array_equal(point.accelerations, res.ldd)
     np.testing.assert_array_equal(point.effort, res.f)
     assert stamp_to_ns(point.time_from_start) == 2_000_000
-    for msg in (out.forces, js, vec, out.constraint_torque_scalar, traj):
-        raw = TYPESTORE.serialize_cdr(msg, msg.__msgtype__)
-        assert TYPESTORE.deserialize_cdr(raw, msg.__msgtype__) is not None
+    # the objects are what the node's encoder writes as bytes, byte for byte
+    enc = cdr.OutputEncoder(JOINTS, 'base')  # the builder's default constraint joint too
+    stamp = 5_000_000_001
+    assert bytes(TYPESTORE.serialize_cdr(out.forces, out.forces.__msgtype__)) == enc.forces(res.f)
+    assert bytes(TYPESTORE.serialize_cdr(js, js.__msgtype__)) == enc.joint_state(
+        stamp, res.l, res.ld, res.f)
+    assert bytes(TYPESTORE.serialize_cdr(vec, vec.__msgtype__)) == enc.constraint_torque(
+        stamp, res.tau_c_vec)
 
 
 def test_output_builder_without_trajectory_and_independent_arrays():

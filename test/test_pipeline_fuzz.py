@@ -54,6 +54,7 @@ def test_no_input_raises_or_publishes_a_bad_force(samples, wrenches) -> None:
     proc = MessageProcessor(MODEL, PipelineConfig(), TYPES)
     for stamp, fid, force, torque in wrenches:
         proc.add_wrench(wrench_message(TYPES, stamp * 1_000_000, fid, force, torque))
+    published = rejected = 0
     for stamp, fid, p, q, v, w, a, wd, order in samples:
         msgs = motion_messages(TYPES, stamp * 1_000_000, fid, p, q, v, w, a, wd)
         adders = (proc.add_pose, proc.add_twist, proc.add_accel)
@@ -63,15 +64,19 @@ def test_no_input_raises_or_publishes_a_bad_force(samples, wrenches) -> None:
                 continue
             if out.outputs is None:
                 assert out.rejection is not None and out.rejection.message
+                rejected += 1
                 continue
+            published += 1
             forces = np.asarray(out.outputs.forces.data)
             assert forces.shape == (5,) and np.isfinite(forces).all()
             assert out.result is not None and out.result.valid
             np.testing.assert_array_equal(forces, out.result.f)
             effort = np.asarray(out.outputs.joint_state.effort)
             np.testing.assert_array_equal(effort, forces)
-    stats = proc.stats()
-    assert stats is not None
+    stats = proc.stats()  # the counters tell what the outputs showed, sample for sample
+    assert stats.computed == published
+    assert sum(stats.rejected.values()) == rejected
+    assert stats.paired == published + rejected
 
 
 def test_a_valid_sample_among_garbage_is_computed_exactly() -> None:
