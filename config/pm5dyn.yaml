@@ -59,8 +59,9 @@ dynamics_node:
     # joint name of the one-joint feedforward/upu_constraint_torque_trajectory (effort = tau_c)
     # (not empty) (ro)
     constraint_joint: leg_1_upu_constraint
-    # history depth of the reliable keep-last QoS of every topic [messages] ([1, 10000]) (ro)
-    qos_depth: 10
+    # history depth of the reliable keep-last QoS of every topic (100 absorbs the start burst
+    # of ros2 bag play; docs/node.md) [messages] ([1, 10000]) (ro)
+    qos_depth: 100
     # period of /diagnostics [s] ([0.01, 3600.0]) (ro)
     diagnostics_period: 1.0
     # ---- The model (the machine): read by the node and by model_from_yaml.

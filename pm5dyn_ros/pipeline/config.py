@@ -77,8 +77,9 @@ NODE_PARAMETERS: Dict[str, ParameterSpec] = spec_table(
     ParameterSpec('constraint_joint', 'leg_1_upu_constraint', '', 'joint name of the '
                   'one-joint feedforward/upu_constraint_torque_trajectory (effort = tau_c)',
                   read_only=True, rule='not empty'),
-    ParameterSpec('qos_depth', 10, 'messages', 'history depth of the reliable keep-last QoS '
-                  'of every topic', low=1, high=10000, read_only=True),
+    ParameterSpec('qos_depth', 100, 'messages', 'history depth of the reliable keep-last QoS '
+                  'of every topic (100 absorbs the start burst of ros2 bag play; docs/node.md)',
+                  low=1, high=10000, read_only=True),
     ParameterSpec('diagnostics_period', 1.0, _S, 'period of /diagnostics', low=0.01,
                   high=3600.0, read_only=True),
 )
