@@ -52,6 +52,7 @@ stream, is not seen.
 
 from __future__ import annotations
 
+import bisect
 from typing import Optional, Sequence
 
 #: How close (in periods) a run's phase must be to a whole number to count.
@@ -92,6 +93,7 @@ class StampGaps:
         self._period = 0            # the period (0: none yet)
         self._low = self._high = 0  # a regular interval is in [low, high)
         self._exact = False         # whole multiples of the shortest interval (docstring)
+        self._steady = False        # only regular intervals since the last refresh
         self._run = 0               # irregular intervals in the current run
         self._regular = 0           # regular intervals since the run's last irregular one
         self._phase = 0.0           # the run's periods ahead of its messages
@@ -104,12 +106,15 @@ class StampGaps:
         self._ring[seen & _MASK] = interval
         self._seen = seen = seen + 1
         if seen <= UPDATE or not seen & (UPDATE - 1):
+            if self._exact and self._steady:
+                return  # exact and nothing but one-period intervals since: nothing to learn
+            self._steady = True
             recent = sorted(self._ring[:min(seen, WINDOW)])
             shortest = recent[0]
-            ratios = [v / shortest for v in recent] if shortest > 0 else []
-            whole = sum(abs(r - round(r)) <= EXACT_TOLERANCE for r in ratios)
-            ones = sum(r <= 1.0 + EXACT_TOLERANCE for r in ratios)
-            exact = whole >= EXACT_SHARE * len(recent) and ones >= EXACT_ONES
+            ones = bisect.bisect_right(recent, shortest * (1.0 + EXACT_TOLERANCE))
+            exact = shortest > 0 and ones >= EXACT_ONES and sum(
+                abs(v / shortest - round(v / shortest)) <= EXACT_TOLERANCE
+                for v in recent) >= EXACT_SHARE * len(recent)
             self._set_period(shortest if exact else recent[len(recent) // 2], exact)
 
     def _set_period(self, period: int, exact: bool) -> None:
@@ -135,6 +140,7 @@ class StampGaps:
 
     def _irregular(self, interval: int) -> int:
         """Go on with (or end) an irregular run; return the messages it lost."""
+        self._steady = False
         if self._seen < MIN_INTERVALS or not self._period:
             return 0
         ratio = interval / self._period
