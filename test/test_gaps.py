@@ -138,3 +138,56 @@ def test_exact_stamps_count_the_losses_even_in_a_heavy_burst(kept_share: float) 
         assert counted == lost
     else:
         assert lost / 2 < counted <= lost
+
+
+@pytest.mark.parametrize('kept_share', [0.05, 0.02])
+def test_a_burst_from_the_first_message_finds_the_period_as_a_common_divisor(
+        kept_share: float) -> None:
+    """
+    A 10 kHz burst into a queue of one from its first message: no interval of one period.
+
+    The period is then the intervals' common divisor, and the losses between the first and
+    the last full window of intervals are counted (the rest is a run not yet closed).
+    """
+    rng = np.random.default_rng(11)
+    steps = 1 + rng.geometric(kept_share, int(5000 * kept_share))  # never two in a row
+    arrived = 10 ** 9 + np.cumsum(steps) * (MS // 10)
+    lost_inside = int((steps - 1).sum())
+    counted = count(arrived.tolist())
+    assert lost_inside / 2 < counted <= lost_inside
+
+
+def test_a_burst_taken_at_a_steady_pace_counts_its_losses() -> None:
+    """The node takes every 8th to 12th message of a burst: regular, yet losses."""
+    rng = np.random.default_rng(12)
+    steps = rng.integers(8, 13, 400)
+    counted = count((10 ** 9 + np.cumsum(steps) * (MS // 10)).tolist())
+    lost = int((steps - 1).sum())
+    assert lost / 2 < counted <= lost
+
+
+@pytest.mark.parametrize('resolution', [1, 1000, 10_000])
+def test_jittered_stamps_on_a_clock_grid_have_no_common_period(resolution: int) -> None:
+    """Send-time stamps from a clock of 1 ns, 1 us or 10 us (catch-ups stay apart)."""
+    rng = np.random.default_rng(5)
+    stamps = sender(20_000, MS, rng) // resolution * resolution
+    assert count(stamps) == 0
+
+
+def test_a_clock_grid_finer_than_the_bound_is_not_the_period() -> None:
+    """Jitter on a 10 us clock, no stall: intervals of 0.97, 0.98, ... 1.1 ms, 1 kHz."""
+    rng = np.random.default_rng(6)
+    stamps = sender(20_000, MS, rng, stall_rate=0.0) // 10_000 * 10_000
+    assert len(set(np.diff(stamps))) > 10
+    assert count(stamps) == 0
+
+
+def test_float_seconds_stamps_of_a_bag_are_still_exact() -> None:
+    """Commanded times written as float seconds (hundreds of ns of rounding) count exactly."""
+    times = 1.7e9 + np.arange(5000) * 1e-3
+    stamps = np.round(times * 1e9).astype(np.int64)
+    assert np.ptp(np.diff(stamps)) > 100  # the rounding shows
+    keep = np.random.default_rng(3).random(stamps.size) < 0.2
+    keep[0] = keep[-1] = True
+    lost = int((~keep).sum())
+    assert lost / 2 < count(stamps[keep].tolist()) <= lost

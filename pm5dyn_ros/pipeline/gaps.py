@@ -43,7 +43,16 @@ whole multiples of the shortest one (within ``EXACT_TOLERANCE``), that shortest 
 is the period and a gap of k periods counts k - 1 (when a regular interval or another
 gap follows). This holds even in a burst that loses most messages, where the median would
 be a gap and the runs would never settle. The same gap more than ``MAX_RUN`` times in a
-row is a slower rate, not losses: it becomes the period and is not counted.
+row is a slower rate, not losses: it becomes the period and is not counted. When no
+interval of one period arrives at all (a burst into a queue of one, from the first
+message), the period is the intervals' common divisor: Euclid's algorithm with the same
+tolerance (``common_period``), kept when ``EXACT_SHARE`` of the intervals are its whole
+multiples. Either period must be at least ``1 / MAX_DIVISOR`` of the median interval: a
+jittered stream's intervals have no such divisor (the algorithm falls below that bound
+within a few steps), and neither have send-time stamps from a clock of 1 or 10 us, whose
+catch-ups after a stall are whole multiples of the clock's tick. A clock coarser than
+``1 / MAX_DIVISOR`` of the period (16 us for 1 kHz) would make jittered stamps look exact
+and its late messages count as losses; ROS clocks tick in nanoseconds.
 
 Otherwise a loss is counted ``SETTLED`` messages after it, and
 the count is a lower bound: a loss inside a long catch-up, or at the very end of a
@@ -72,9 +81,55 @@ EXACT_TOLERANCE = 0.01
 EXACT_SHARE = 0.9
 #: ... and at least EXACT_ONES of them are the shortest (one stray catch-up is no period).
 EXACT_ONES = 4
+#: Or, from COMMON_INTERVALS intervals on, whole multiples of a common divisor. Either
+#: period is at least the median interval / MAX_DIVISOR.
+COMMON_INTERVALS = 8
+MAX_DIVISOR = 64
 #: Intervals before the first count.
 MIN_INTERVALS = 2
 _MASK = WINDOW - 1
+
+
+def common_period(intervals: Sequence[int], floor: float) -> float:
+    """
+    Return the largest common divisor of the intervals, to ``EXACT_TOLERANCE``; 0 if < floor.
+
+    Euclid's algorithm on reals: the remainder of a by b is a - round(a / b) b, and b
+    divides a when that is at most ``EXACT_TOLERANCE`` b.
+    """
+    divisor = float(intervals[0])
+    for value in intervals[1:]:
+        a, b = float(value), divisor
+        while True:
+            rest = abs(a - round(a / b) * b)
+            if rest <= EXACT_TOLERANCE * b:
+                break
+            if rest < floor:
+                return 0.0
+            a, b = b, rest
+        divisor = b
+    return divisor
+
+
+def _multiples(recent: Sequence[int], period: float) -> bool:
+    """Return whether ``EXACT_SHARE`` of the intervals are whole multiples of the period."""
+    return sum(abs(v / period - round(v / period)) <= EXACT_TOLERANCE
+               for v in recent) >= EXACT_SHARE * len(recent)
+
+
+def exact_period(recent: Sequence[int]) -> int:
+    """Return the period of exactly stamped intervals (sorted, ns), or 0 (the docstring)."""
+    shortest, median = recent[0], recent[len(recent) // 2]
+    floor = median / MAX_DIVISOR
+    if shortest < floor:
+        return 0  # nothing of at least a period / MAX_DIVISOR divides a stray catch-up
+    ones = bisect.bisect_right(recent, shortest * (1.0 + EXACT_TOLERANCE))
+    if ones >= EXACT_ONES and _multiples(recent, shortest):
+        return shortest
+    if len(recent) < COMMON_INTERVALS:
+        return 0
+    period = common_period(recent, floor)
+    return int(round(period)) if period and _multiples(recent, period) else 0
 
 
 class StampGaps:
@@ -110,12 +165,8 @@ class StampGaps:
                 return  # exact and nothing but one-period intervals since: nothing to learn
             self._steady = True
             recent = sorted(self._ring[:min(seen, WINDOW)])
-            shortest = recent[0]
-            ones = bisect.bisect_right(recent, shortest * (1.0 + EXACT_TOLERANCE))
-            exact = shortest > 0 and ones >= EXACT_ONES and sum(
-                abs(v / shortest - round(v / shortest)) <= EXACT_TOLERANCE
-                for v in recent) >= EXACT_SHARE * len(recent)
-            self._set_period(shortest if exact else recent[len(recent) // 2], exact)
+            exact = exact_period(recent)
+            self._set_period(exact or recent[len(recent) // 2], bool(exact))
 
     def _set_period(self, period: int, exact: bool) -> None:
         if abs(period - self._period) > WHOLE_TOLERANCE * period:
