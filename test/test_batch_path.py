@@ -90,12 +90,13 @@ def counters(proc: DynamicsEngine) -> Dict[str, Any]:
     """
     Every counter but the compute times (the batch path does not time samples).
 
-    The last rejection and warning texts are left out too: a batch counts its samples'
-    rejections after the wrenches that arrived meanwhile (the texts themselves are
-    compared sample by sample).
+    The last rejection (text and code) and warning are left out too: a batch counts its
+    samples' rejections after the wrenches that arrived meanwhile (the texts and codes
+    themselves are compared sample by sample).
     """
     snap = dataclasses.asdict(proc.stats())
-    for name in ('compute_time_us', 'trajectory_time_us', 'last_rejection', 'last_warning'):
+    for name in ('compute_time_us', 'trajectory_time_us', 'last_rejection',
+                 'last_rejection_code', 'last_warning'):
         del snap[name]
     return {k: (repr(v) if isinstance(v, float) else v) for k, v in snap.items()}
 

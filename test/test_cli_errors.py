@@ -104,6 +104,28 @@ def test_force_never_removes_a_folder_that_is_not_a_bag(
     assert (folder / 'thesis.tex').exists()
 
 
+def test_force_never_removes_a_file_in_place_of_a_bag(tmp_path: Path, good_bag: Path) -> None:
+    """--force replaces only what the tool writes: a bag folder, not a plain file."""
+    precious = tmp_path / 'precious.yaml'
+    precious.write_text('model: 10 KB of hand-tuned values\n')
+    check(run_module('replay', good_bag, '-o', precious, '--force'), ExitCode.OUTPUT,
+          'is a file, not a bag folder; not removing it')
+    check(run_module('trajectory', precious, '--case', 'a', '--rate', 10, '--force'),
+          ExitCode.OUTPUT, 'is a file, not a bag folder; not removing it')
+    assert precious.read_text() == 'model: 10 KB of hand-tuned values\n'
+
+
+def test_force_never_removes_a_folder_in_place_of_a_file(
+        tmp_path: Path, good_bag: Path) -> None:
+    """A folder where the CSV or plot should go stays, even with --force."""
+    folder = tmp_path / 'results.csv'
+    folder.mkdir()
+    (folder / 'keep.txt').write_text('...')
+    check(run_module('replay', good_bag, '--no-bag', '--csv', folder, '--force'),
+          ExitCode.OUTPUT, 'is a folder, not a file')
+    assert (folder / 'keep.txt').exists()
+
+
 def test_replay_bad_params(tmp_path: Path, good_bag: Path) -> None:
     params = tmp_path / 'p.yaml'
     params.write_text('dynamics_node:\n  ros__parameters:\n    model:\n'
@@ -144,6 +166,28 @@ def test_trajectory_errors(tmp_path: Path) -> None:
           'exists (use --force to overwrite)')
     check(run_module('trajectory', tmp_path / 'missing' / 'deep' / 'b', '--case', 'a',
                      '--rate', 10), ExitCode.OK)
+
+
+def test_contradicting_or_ignored_options_are_refused(tmp_path: Path, good_bag: Path) -> None:
+    """An option that would be silently ignored, or a rate that would exhaust memory."""
+    check(run_module('replay', good_bag, '--no-bag', '-o', tmp_path / 'x'), ExitCode.USAGE,
+          'contradict')
+    check(run_module('trajectory', tmp_path / 'b', '--case', 'a', '--noise', '5'),
+          ExitCode.USAGE, '--noise 5 acts on the measured forces: give --measured')
+    check(run_module('trajectory', tmp_path / 'b', '--case', 'a', '--rate', '1e9'),
+          ExitCode.USAGE, 'samples; at most')
+    check(run_module('trajectory', tmp_path / 'b', '--case', 'a', '--mode', 'trajectory',
+                     '--chunk', '9000'), ExitCode.USAGE, 'use a chunk of at most 6400')
+    check(run_module('closedloop', '--out', tmp_path / 'c', '--dt', '1e-9'), ExitCode.USAGE,
+          'samples; at most')
+    assert not (tmp_path / 'b').exists() and not (tmp_path / 'c').exists()
+
+
+def test_outputs_in_missing_folders_are_made(tmp_path: Path, good_bag: Path) -> None:
+    csv, plot = tmp_path / 'a' / 'b' / 'o.csv', tmp_path / 'c' / 'o.png'
+    assert run_module('replay', good_bag, '--no-bag', '--csv', csv, '--plot',
+                      plot).returncode == 0
+    assert csv.read_text().startswith('stamp_s,') and plot.read_bytes()[:4] == b'\x89PNG'
 
 
 def test_paper_errors(tmp_path: Path) -> None:

@@ -27,7 +27,7 @@ from pm5dyn_ros.paper import circle_trajectory, LOAD_CASES
 import pytest
 import reference_dynamics as rd
 
-# Spec MECHANISM.md section 7: case, t, f1..f5, tau_c.
+# The paper's example (docs/model.md §12): case, t, f1..f5, tau_c.
 SPEC_TABLE = [
     ('a', 0.0, (2391.7244, -1124.4047, 663.5404, 663.5404, -1124.4047), 0.0000),
     ('a', math.pi / 4, (1312.7650, 101.6677, 269.7688, 841.2423, -1003.7395), 45.0277),
@@ -46,7 +46,7 @@ def test_spec_worked_examples(model: Model, case, t, f_expected, tau_expected) -
 
 
 def test_paper_case_a_symmetry_at_t0(model: Model) -> None:
-    """At t = 0 of case (a): f2 = f5, f3 = f4 and tau_c = 0 (mirror symmetry, spec 2)."""
+    """At t = 0 of case (a): f2 = f5, f3 = f4, tau_c = 0 (mirror symmetry, docs/model.md §12)."""
     res = inverse_dynamics(model, *(a[0] for a in circle_trajectory(np.array([0.0]))))
     assert res.f[1] == pytest.approx(res.f[4], abs=1e-9)
     assert res.f[2] == pytest.approx(res.f[3], abs=1e-9)
@@ -211,6 +211,21 @@ def test_wrong_shapes_raise_value_error(model: Model) -> None:
         inverse_dynamics_batch(model, np.zeros((3, 4)), np.zeros((3, 5)), np.zeros((3, 5)))
     with pytest.raises(ValueError, match='same length'):
         inverse_dynamics_batch(model, np.zeros((3, 5)), np.zeros((2, 5)), np.zeros((3, 5)))
+
+
+@pytest.mark.parametrize('args,words', [
+    ((np.zeros((1, 5)), np.zeros(5), np.zeros(5)), 'x must be 5 numbers (a 1-D sequence), '
+     'got an array of shape (1, 5); for many samples use inverse_dynamics_batch'),
+    ((None, np.zeros(5), np.zeros(5)), 'x must be 5 numbers, got None'),
+    (((0, 0, 1, 0, 0), (0,) * 6, (0,) * 4), 'xd must be 5 numbers, got 6'),
+    (((0, 0, 1, 0, 0), (0,) * 5, 'abcde'), "xdd must be 5 numbers, got 'abcde'"),
+    (((0, 0, 1, 0, 0), (0,) * 5, (0,) * 5, (1.0, 2.0)), 'force must be 3 numbers, got 2'),
+])
+def test_a_bad_single_sample_argument_is_named(model: Model, args: tuple, words: str) -> None:
+    """Which argument, what it got: no numpy TypeError, no 'NoneType is not iterable'."""
+    with pytest.raises(ValueError) as exc:
+        inverse_dynamics(model, *args)
+    assert words in str(exc.value)
 
 
 finite = st.floats(-1e6, 1e6, allow_nan=False)

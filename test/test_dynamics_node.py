@@ -23,23 +23,26 @@ import time
 import numpy as np
 import pytest
 
-os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-rclpy = pytest.importorskip('rclpy')
-
-from pm5dyn_ros import paper  # noqa: E402, I100
-from pm5dyn_ros.codec.builders import (  # noqa: E402
+from pm5dyn_ros import paper  # noqa: I100
+from pm5dyn_ros.codec.builders import (
     task_messages, task_trajectory_message, wrench_message,
 )
-from pm5dyn_ros.codec.message_types import MessageTypes  # noqa: E402
-from pm5dyn_ros.codec.stamps import stamp_to_ns  # noqa: E402
-from pm5dyn_ros.core import default_model, inverse_dynamics_batch, WrenchFrame  # noqa: E402
-from pm5dyn_ros.node.dynamics_node import DynamicsNode  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
-from rclpy.parameter import Parameter  # noqa: E402
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
+from pm5dyn_ros.codec.message_types import MessageTypes
+from pm5dyn_ros.codec.stamps import stamp_to_ns
+from pm5dyn_ros.core import default_model, inverse_dynamics_batch, WrenchFrame
 
-QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE,
-                 history=HistoryPolicy.KEEP_LAST)
+os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'  # before rclpy is imported
+try:  # no module-level skip: under launch_testing's plugin it would end the collection
+    import rclpy
+    from pm5dyn_ros.node.dynamics_node import DynamicsNode
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+    QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE,
+                     history=HistoryPolicy.KEEP_LAST)
+except ImportError:
+    rclpy = None
+pytestmark = pytest.mark.skipif(rclpy is None, reason='needs rclpy (ROS 2)')
 
 
 @pytest.fixture
@@ -123,6 +126,20 @@ def test_runtime_parameter_change_accepted_and_refused(ros):
     assert not result.successful  # read-only: the machine's build
     result = node.set_parameters([Parameter('strict_yaw', value=True)])[0]
     assert result.successful and node.processor.config.strict_yaw
+
+
+def test_integers_are_taken_for_double_parameters(ros):
+    """A mass of 150 (an integer, as YAML and ros2 param set give it) is 150.0."""
+    node, _, _ = ros
+    result = node.set_parameters([Parameter('model.platform.mass', value=150)])[0]
+    assert result.successful, result.reason
+    assert node.processor.model.platform.mass == 150.0
+    assert node.get_parameter('model.platform.mass').type_ is Parameter.Type.DOUBLE
+    result = node.set_parameters([Parameter('model.upu_piston.inertia',
+                                            value=[1, 1, 0, 0, 0, 0])])[0]
+    assert not result.successful and 'model.upu_piston.inertia' in result.reason  # checked
+    result = node.set_parameters([Parameter('model.platform.mass', value=-2)])[0]
+    assert not result.successful and 'value: -2.0' in result.reason  # widened, then ranged
 
 
 def test_descriptors_name_units_and_read_only(ros):

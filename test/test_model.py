@@ -73,7 +73,7 @@ def test_config_file_and_readme_tables_are_generated_from_the_tables() -> None:
 
 
 def test_default_is_the_spec_machine() -> None:
-    """Spot checks of spec sections 2-4."""
+    """Spot checks of the defaults of docs/model.md §12."""
     m = default_model()
     assert m.base_joints[1] == pytest.approx((0.55 * math.cos(math.radians(72)),
                                               0.55 * math.sin(math.radians(72)), 0.0))
@@ -117,7 +117,9 @@ I6 = 'model.platform.inertia'
 
 
 @pytest.mark.parametrize('name, value, message', [
-    ('model.platfrom.mass', 1.0, 'unknown parameter'),
+    ('model.platfrom.mass', 1.0, "unknown parameter; did you mean 'model.platform.mass'"),
+    ('model.actuator.viscous', 1.0, "did you mean 'model.actuators.viscous'"),
+    ('model.spindle.mass', 1.0, r'the known ones are model\.\*, model\.actuators\.\*'),
     ('model.platform.mass', 0.0, 'must be > 0'),
     ('model.platform.mass', -3.0, 'must be > 0'),
     ('model.platform.mass', math.nan, 'must be finite'),

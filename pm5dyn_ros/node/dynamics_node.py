@@ -35,7 +35,7 @@ from pm5dyn_ros.codec.builders import diagnostic_array
 from pm5dyn_ros.codec.message_types import MessageTypes
 from pm5dyn_ros.core import kernel, model_from_parameters, MODEL_PARAMETERS, ModelError
 from pm5dyn_ros.core.errors import ParameterError
-from pm5dyn_ros.node.parameters import declare
+from pm5dyn_ros.node.parameters import accept_integers, declare
 from pm5dyn_ros.node.run import run
 from pm5dyn_ros.pipeline import (
     apply_parameter_changes, BytesProcessor, ConfigError, NODE_PARAMETERS, PipelineConfig, topics,
@@ -52,7 +52,7 @@ THROTTLE_S = 1.0
 
 
 def message_class(topic: str) -> Any:
-    """Return the rclpy message class of node topic ``topic`` (``codec.topics``)."""
+    """Return the rclpy message class of node topic ``topic`` (``pipeline.topics``)."""
     package, _, name = topics.msgtype(topic).split('/')
     return getattr(importlib.import_module(f'{package}.msg'), name)
 
@@ -71,6 +71,7 @@ class DynamicsNode(Node):
         model = model_from_parameters(declare(
             self, MODEL_PARAMETERS, ModelError, 'the whole model is re-validated on change'))
         config = PipelineConfig().updated(declare(self, NODE_PARAMETERS, ConfigError))
+        accept_integers(self, MODEL_PARAMETERS, NODE_PARAMETERS)
         self._wire = BytesProcessor(model, config, self._log)
         self._types = MessageTypes.from_ros()
         self._reporter = DiagnosticsReporter()

@@ -24,6 +24,7 @@ from __future__ import annotations
 from contextlib import suppress
 import enum
 import functools
+import os
 from pathlib import Path
 import shutil
 from types import TracebackType
@@ -102,7 +103,7 @@ class MessageTypeError(BagError):
 
 
 class OutputExistsError(BagError):
-    """An output path exists and overwriting was not allowed (or is unsafe)."""
+    """An output exists (and may not be replaced), or cannot be made where asked."""
 
 
 def jazzy_typestore() -> 'Typestore':
@@ -113,22 +114,64 @@ def jazzy_typestore() -> 'Typestore':
 
 def prepare_output(path: Path, force: bool) -> None:
     """
-    Make ``path`` free for a new output, removing an old one only when ``force``.
+    Make ``path`` free for a new output file (CSV, plot, YAML, JSON): remove it if ``force``.
 
-    A directory is only removed when it is a bag (holds metadata.yaml) or is empty, so a
-    mistyped ``--force`` never deletes an unrelated folder.
+    ``--force`` replaces only what the tool itself would write: a plain file (or a
+    symbolic link, which is removed, not its target). A folder is never removed. A
+    missing folder is fine when it can be made (the tool makes it when it writes), so a
+    bad path fails here, before any computing.
     """
-    if not path.exists() and not path.is_symlink():
+    if _exists(path, force):
+        if path.is_dir() and not path.is_symlink():
+            raise OutputExistsError(f'output {str(path)!r} is a folder, not a file; not '
+                                    'removing it even with --force')
+        path.unlink()
+    folder = path.absolute().parent
+    while not folder.exists() and folder != folder.parent:
+        folder = folder.parent  # the nearest existing folder, where the rest is made
+    if not folder.is_dir() or not os.access(folder, os.W_OK | os.X_OK):
+        raise OutputExistsError(f'cannot write {str(path)!r}: {str(folder)!r} is not a '
+                                'folder this user can write in')
+
+
+def make_folder(path: Path) -> None:
+    """Make the folder of an output file ``path``; OutputExistsError naming it if it fails."""
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputExistsError(f'cannot write {str(path)!r}: its folder cannot be made '
+                                f'({exc.strerror or exc})') from exc
+
+
+def prepare_bag_output(path: Path, force: bool) -> None:
+    """
+    Make ``path`` free for a new bag folder, removing an old one only when ``force``.
+
+    ``--force`` replaces only what the tool itself would write: a bag folder (it holds
+    metadata.yaml) or an empty folder. A plain file or any other folder is refused, so a
+    mistyped ``-o precious.yaml --force`` never deletes unrelated data.
+    """
+    if not _exists(path, force):
         return
-    if not force:
-        raise OutputExistsError(f'output {str(path)!r} exists (use --force to overwrite)')
-    if path.is_dir() and not path.is_symlink():
-        if not (path / 'metadata.yaml').exists() and any(path.iterdir()):
-            raise OutputExistsError(f'output {str(path)!r} is a non-empty folder that is not '
-                                    'a bag; not removing it even with --force')
+    if path.is_symlink():
+        path.unlink()
+    elif not path.is_dir():
+        raise OutputExistsError(f'output {str(path)!r} is a file, not a bag folder; not '
+                                'removing it even with --force')
+    elif (path / 'metadata.yaml').exists() or not any(path.iterdir()):
         shutil.rmtree(path)
     else:
-        path.unlink()
+        raise OutputExistsError(f'output {str(path)!r} is a non-empty folder that is not '
+                                'a bag; not removing it even with --force')
+
+
+def _exists(path: Path, force: bool) -> bool:
+    """Whether ``path`` exists (a dangling link too); raise when it does and not ``force``."""
+    if not path.exists() and not path.is_symlink():
+        return False
+    if not force:
+        raise OutputExistsError(f'output {str(path)!r} exists (use --force to overwrite)')
+    return True
 
 
 class BagMessage(NamedTuple):
@@ -366,7 +409,7 @@ class BagWriter:
         """Prepare a new bag at ``path``; an existing one is replaced only when ``force``."""
         self.path = Path(path)
         self.typestore = typestore or jazzy_typestore()
-        prepare_output(self.path, force)
+        prepare_bag_output(self.path, force)
         rb = rosbags()
         plugin = rb.StoragePlugin.MCAP if storage is Storage.MCAP else rb.StoragePlugin.SQLITE3
         self._writer = rb.Writer(self.path, version=BAG_VERSION, storage_plugin=plugin)

@@ -123,6 +123,15 @@ class BytesProcessor:
         self._engine.reconfigure(model, config)
         self._configure_outputs(model, config)
 
+    @property
+    def counters(self) -> Counters:
+        """
+        Return the engine's live counters, to read only (``stats`` is the snapshot).
+
+        The replay reads ``rejections_noted`` and the last rejection after each input.
+        """
+        return self._engine.counters
+
     def stats(self) -> Counters:
         """Return a snapshot of every counter (``DynamicsEngine.stats``) and the lane's."""
         snap = self._engine.stats()

@@ -28,7 +28,7 @@ from typing import Any, Dict, Mapping, Tuple
 
 from pm5dyn_ros.core import Model, model_from_parameters, model_parameters
 from pm5dyn_ros.core.errors import ParameterError
-from pm5dyn_ros.core.parameters import coerce, ParameterSpec, spec_table
+from pm5dyn_ros.core.parameters import coerce, ParameterSpec, spec_table, unknown_name
 
 
 class ConfigError(ParameterError):
@@ -77,8 +77,9 @@ NODE_PARAMETERS: Dict[str, ParameterSpec] = spec_table(
     ParameterSpec('constraint_joint', 'leg_1_upu_constraint', '', 'joint name of the '
                   'one-joint feedforward/upu_constraint_torque_trajectory (effort = tau_c)',
                   read_only=True, rule='not empty'),
-    ParameterSpec('qos_depth', 10, 'messages', 'history depth of the reliable keep-last QoS '
-                  'of every topic', low=1, high=10000, read_only=True),
+    ParameterSpec('qos_depth', 100, 'messages', 'history depth of the reliable keep-last QoS '
+                  'of every topic (100 absorbs the start burst of ros2 bag play; docs/node.md)',
+                  low=1, high=10000, read_only=True),
     ParameterSpec('diagnostics_period', 1.0, _S, 'period of /diagnostics', low=0.01,
                   high=3600.0, read_only=True),
 )
@@ -136,7 +137,7 @@ class PipelineConfig:
         """Return a validated copy with ``values`` (parameter name -> value) applied."""
         for name, value in values.items():
             if name not in NODE_PARAMETERS:
-                raise ConfigError(name, value, 'unknown parameter')
+                raise ConfigError(name, value, unknown_name(name, NODE_PARAMETERS))
         coerced = {name: coerce(NODE_PARAMETERS[name], value, ConfigError)
                    for name, value in values.items()}
         return replace(self, **coerced).validate()

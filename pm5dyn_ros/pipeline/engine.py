@@ -119,6 +119,11 @@ class DynamicsEngine:
         self._model = model
         self._config = config
 
+    @property
+    def counters(self) -> Counters:
+        """Return the live counters, to read only (``stats`` is the snapshot)."""
+        return self._counters
+
     def stats(self) -> Counters:
         """Return a snapshot of every counter, with the compute-time percentiles (us)."""
         snap = self._counters.snapshot()

@@ -37,7 +37,7 @@ from pm5dyn_ros.pipeline import ConfigError, PipelineConfig
 
 
 class ExitCode(enum.IntEnum):
-    """Exit codes of the offline commands (pm5dyn-trajectory, -replay, -paper, -identify)."""
+    """Exit codes of the offline commands (docs/offline.md, "Errors and exit codes")."""
 
     OK = 0
     USAGE = 2            # bad command line (argparse), bad option value or remap
@@ -45,10 +45,11 @@ class ExitCode(enum.IntEnum):
     CORRUPT = 4          # input bag damaged; what was computed before the damage is kept
     OUTPUT = 5           # output exists (no --force) or cannot be written
     PARAMETERS = 6       # the --params file is unreadable or describes an invalid model
-    DEPENDENCY = 7       # a Python package the tool needs (rosbags) is not installed
+    DEPENDENCY = 7       # a Python package the tool needs (rosbags, cvxpy) is not installed
     DATA = 8             # identification: NaN, samples the model cannot compute, too few
     NOT_EXCITED = 9      # identification: the data do not excite some base parameters
     FIT = 10             # identification: the consistent fit failed or gives no valid model
+    FAULT = 11           # closed loop: a simulated run faulted (diverged); outputs written
     INTERRUPTED = 130    # Ctrl-C
 
 
@@ -61,6 +62,7 @@ _IDENTIFICATION = {
     IdentificationErrorCode.ILL_CONDITIONED: ExitCode.NOT_EXCITED,
     IdentificationErrorCode.NOT_CONVERGED: ExitCode.FIT,
     IdentificationErrorCode.INCONSISTENT_MODEL: ExitCode.FIT,
+    IdentificationErrorCode.MISSING_DEPENDENCY: ExitCode.DEPENDENCY,
 }
 
 

@@ -45,8 +45,11 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument('--no-bag', action='store_true', help='write no output bag')
     p.add_argument('--csv', type=Path, metavar='FILE', help='also write a CSV of the samples')
     p.add_argument('--plot', type=Path, metavar='FILE.png', help='also draw the forces and '
-                   'tau_c against time')
+                   'tau_c against time (.png, .svg, .pdf or .jpg)')
     p.add_argument('--title', help='plot title (default: describes the external wrench)')
+    p.add_argument('--rejections', type=Path, metavar='FILE.csv',
+                   help='also write every rejected input (stamp, topic, code, field, value '
+                   'and rule) to a CSV; the summary lists the first few')
     p.add_argument('--params', type=Path, metavar='pm5dyn.yaml',
                    help='ROS 2 parameters file of the model (default: the embedded model)')
     p.add_argument('--topics', action='append', default=[], metavar='NAME:=/TOPIC',
@@ -65,6 +68,8 @@ def main(argv: List[str]) -> int:
     """Parse ``argv``, replay the bag and print the summary."""
     p = parser()
     args = p.parse_args(argv)
+    if args.no_bag and args.output is not None:
+        p.error(f'-o/--output {args.output} and --no-bag contradict each other: drop one')
     config = pairing_config(p, args, strict_yaw=args.strict_yaw)
     model = model_from_yaml(args.params) if args.params else default_model()
     options = ReplayOptions(model=model, topics=BagTopics().remapped(args.topics),
@@ -74,7 +79,7 @@ def main(argv: List[str]) -> int:
         bag = args.output or args.in_bag.with_name(args.in_bag.name + DEFAULT_SUFFIX)
     outputs = ReplayOutputs(bag=bag, csv=args.csv, plot=args.plot,
                             storage=Storage(args.storage) if args.storage else None,
-                            title=args.title, force=args.force)
+                            title=args.title, rejections=args.rejections, force=args.force)
     progress = Progress(sys.stderr, PROG)
     try:
         summary = replay(args.in_bag, options, outputs, progress.update)
@@ -86,7 +91,7 @@ def main(argv: List[str]) -> int:
         raise
     progress.close()
     print(summary.text())
-    written = [str(p) for p in (bag, args.csv, args.plot) if p is not None]
+    written = [str(p) for p in (bag, args.csv, args.plot, args.rejections) if p is not None]
     if written:
         print('wrote ' + ', '.join(written))
     return ExitCode.OK

@@ -96,6 +96,9 @@ def main(argv: List[str]) -> int:
     args = p.parse_args(argv)
     if args.case is None and not args.excitation:
         p.error('the following arguments are required: --case (or give --excitation)')
+    if args.noise and args.measured is None:
+        p.error(f'--noise {args.noise:g} acts on the measured forces: give --measured '
+                'TRUE.yaml too (or drop --noise)')
     case = args.case or 'a'
     model = model_from_yaml(args.params) if args.params else default_model()
     motion: Motion = circle_trajectory
@@ -104,11 +107,14 @@ def main(argv: List[str]) -> int:
         from pm5dyn_ros.ident import design_excitation
         print(f'designing the excitation (period {args.period:g} s, {args.harmonics} '
               f'harmonics, seed {args.seed}) ...', file=sys.stderr)
+        bar = Progress(sys.stderr, f'{PROG}: design iterations')
         try:
             design = design_excitation(model, period=args.period, harmonics=args.harmonics,
-                                       seed=args.seed)
+                                       seed=args.seed, progress=bar.update)
         except ValueError as exc:
             p.error(str(exc))
+        finally:
+            bar.close()
         motion = design.sample
         duration = design.period if args.duration is None else args.duration
         lim = design.limits
