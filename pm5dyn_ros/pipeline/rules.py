@@ -117,6 +117,8 @@ _STATUS_CODES = (
 
 def _non_finite(values: Sequence[float], fields: Sequence[str]) -> None:
     """Raise ``MessageError`` for the first non-finite value (named by ``fields``)."""
+    if math.isfinite(sum(values)):  # a finite sum proves every value finite
+        return
     for name, v in zip(fields, values):
         if not math.isfinite(v):
             raise MessageError(name, v, 'not a finite number')
@@ -157,8 +159,9 @@ def normalized_quaternion(q: Sequence[float], field: str, tolerance: float) -> Q
     The quaternion rule for one quaternion, with the text: a non-finite, zero or further
     unnormalised quaternion raises, naming ``field``.
     """
-    _non_finite(q, [f'{field}.{axis}' for axis in 'xyzw'])
-    qx, qy, qz, qw = (float(v) for v in q)
+    qx, qy, qz, qw = q = tuple(map(float, q))
+    if not math.isfinite(qx + qy + qz + qw):
+        _non_finite(q, _quaternion_fields(field))
     norm = quaternion_norm(qx, qy, qz, qw)
     if not quaternion_usable(norm, tolerance):
         value = (qx, qy, qz, qw)
@@ -170,6 +173,11 @@ def normalized_quaternion(q: Sequence[float], field: str, tolerance: float) -> Q
     return qx / norm, qy / norm, qz / norm, qw / norm
 
 
+@functools.lru_cache(maxsize=256)
+def _quaternion_fields(field: str) -> Tuple[str, ...]:
+    return tuple(f'{field}.{axis}' for axis in 'xyzw')
+
+
 @functools.lru_cache(maxsize=64)
 def _vector_fields(prefix: str, names: Tuple[str, ...]) -> Tuple[str, ...]:
     return tuple(f'{prefix}.{name}.{axis}' for name in names for axis in 'xyz')
@@ -179,9 +187,15 @@ def checked_pose(values: Sequence[float], tolerance: float,
                  topic: str = DESIRED_POSE) -> Tuple[float, ...]:
     """Return a PoseStamped's position and unit quaternion, or raise ``MessageError``."""
     v = tuple(values)
+    position, orientation = _pose_fields(topic)
     if not math.isfinite(v[0] + v[1] + v[2]):
-        _non_finite(v[0:3], _vector_fields(f'{topic}.pose', ('position',)))
-    return v[0:3] + normalized_quaternion(v[3:7], f'{topic}.pose.orientation', tolerance)
+        _non_finite(v[0:3], position)
+    return v[0:3] + normalized_quaternion(v[3:7], orientation, tolerance)
+
+
+@functools.lru_cache(maxsize=16)
+def _pose_fields(topic: str) -> Tuple[Tuple[str, ...], str]:
+    return _vector_fields(f'{topic}.pose', ('position',)), f'{topic}.pose.orientation'
 
 
 def checked_vectors(values: Sequence[float], prefix: str,
@@ -198,34 +212,43 @@ def checked_vectors(values: Sequence[float], prefix: str,
 
 
 @functools.lru_cache(maxsize=256)
-def _point_value_fields(topic: str, index: int, joint: int) -> Tuple[str, ...]:
+def _point_fields(topic: str, index: int, joint: int) -> Tuple[str, str, Tuple[str, ...]]:
+    """Return point ``index``'s field, its rotation's field and its 19 values' fields."""
     p = f'{topic}.points[{index}]'
-    return (_vector_fields(f'{p}.transforms[{joint}]', ('translation',))
-            + tuple(f'{p}.transforms[{joint}].rotation.{a}' for a in 'xyzw')
-            + _vector_fields(f'{p}.velocities[{joint}]', ('linear', 'angular'))
-            + _vector_fields(f'{p}.accelerations[{joint}]', ('linear', 'angular')))
+    rotation = f'{p}.transforms[{joint}].rotation'
+    return p, rotation, (_vector_fields(f'{p}.transforms[{joint}]', ('translation',))
+                         + _quaternion_fields(rotation)
+                         + _vector_fields(f'{p}.velocities[{joint}]', ('linear', 'angular'))
+                         + _vector_fields(f'{p}.accelerations[{joint}]', ('linear', 'angular')))
+
+
+def checked_point(rows: TrajectoryRows, index: int, tolerance: float,
+                  topic: str = DESIRED_TRAJECTORY) -> List[float]:
+    """
+    Return point ``index``'s motion row (19 numbers, unit quaternion), or raise.
+
+    The field by field form of ``checked_trajectory``'s array test, with the texts:
+    entries for the platform joint, finite numbers, the quaternion rule.
+    """
+    joint = rows.joint_index
+    field, rotation, names = _point_fields(topic, index, joint)
+    for name, count in zip(('transforms', 'velocities', 'accelerations'),
+                           rows.entries[index].tolist()):
+        if count <= joint:
+            raise MessageError(f'{field}.{name}', count,
+                               f'needs an entry for the platform joint (index {joint})')
+    v = rows.rows[index].tolist()
+    _non_finite(v[0:3], names[0:3])
+    v[ORIENTATION] = normalized_quaternion(v[ORIENTATION], rotation, tolerance)
+    _non_finite(v[7:19], names[7:19])
+    return v
 
 
 def point_error(rows: TrajectoryRows, index: int, tolerance: float,
                 topic: str = DESIRED_TRAJECTORY) -> Optional[MessageError]:
-    """
-    Return why point ``index`` of a trajectory cannot be used (None if it can).
-
-    The field by field explanation of ``checked_trajectory``'s array test: the text.
-    """
-    joint = rows.joint_index
-    field = f'{topic}.points[{index}]'
-    for name, count in zip(('transforms', 'velocities', 'accelerations'),
-                           rows.entries[index].tolist()):
-        if count <= joint:
-            return MessageError(f'{field}.{name}', count,
-                                f'needs an entry for the platform joint (index {joint})')
-    v = rows.rows[index].tolist()
-    names = _point_value_fields(topic, index, joint)
+    """Return why point ``index`` of a trajectory cannot be used (None if it can)."""
     try:
-        _non_finite(v[0:3], names[0:3])
-        normalized_quaternion(v[3:7], f'{field}.transforms[{joint}].rotation', tolerance)
-        _non_finite(v[7:19], names[7:19])
+        checked_point(rows, index, tolerance, topic)
     except MessageError as exc:
         return exc
     return None
@@ -254,8 +277,14 @@ def checked_trajectory(rows: TrajectoryRows, tolerance: float,
     Every point is tested on the whole array (finite, quaternion rule, entries for the
     platform joint, time_from_start increasing); a failing point's error comes from
     ``point_error`` (the same text as a one-point message) and its row holds
-    ``STAND_IN_ROW``. Quaternions are normalised.
+    ``STAND_IN_ROW``. Quaternions are normalised. One point is tested by ``checked_point``
+    alone (its floats: the same tests, no array pass).
     """
+    if len(rows) == 1:
+        try:
+            return np.array([checked_point(rows, 0, tolerance, topic)]), ()
+        except MessageError as error:
+            return np.array([STAND_IN_ROW]), ((0, error),)
     data = np.array(rows.rows, dtype=np.float64)
     with np.errstate(invalid='ignore'):
         good = np.isfinite(data).all(axis=1) & (rows.entries > rows.joint_index).all(axis=1)

@@ -105,14 +105,17 @@ def compute_trajectory(model: Model, config: PipelineConfig, counters: Counters,
     for rejection in out.rejections:
         counters.note_rejection(rejection.code, rejection.message)
     x = out.x.copy()
-    x[list(refused)] = math.nan
+    if refused:
+        x[list(refused)] = math.nan
     rejected = len(out.rejections)
     if rejected and (not config.trajectory_partial_output or rejected == n):
         counters.trajectories_rejected += 1
         counters.trajectory_points_withheld += n - rejected
         published: Tuple[int, ...] = ()
-    else:
+    elif rejected:
         published = tuple(np.flatnonzero(out.good).tolist())
-        counters.trajectories_partial += bool(rejected)
+        counters.trajectories_partial += 1
+    else:
+        published = tuple(range(n))
     return TrajectoryOutcome(stamp, tfs, out.computed, out.rejections, out.notices,
                              published, tuple(times.tolist()), x)
