@@ -26,13 +26,13 @@ the case N = 1: there is no second, float form of a rule here.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable, Dict, List, Mapping, Optional, Sequence, Tuple
+from typing import Callable, Dict, List, Mapping, NamedTuple, Optional, Sequence, Tuple
 
 import numpy as np
 from pm5dyn_ros.codec.stamps import NS_PER_S
 from pm5dyn_ros.codec.values import ORIENTATION
 from pm5dyn_ros.core import DynamicsResult, kernel, Model
-from pm5dyn_ros.core.dynamics import LOAD_WIDTH, solve_motions
+from pm5dyn_ros.core.dynamics import solve_motions
 from pm5dyn_ros.core.result import MEANINGLESS, package_row, package_rows
 from pm5dyn_ros.pipeline.config import PipelineConfig
 from pm5dyn_ros.pipeline.counters import Counters
@@ -49,6 +49,7 @@ _MARGIN = slice(kernel.COLUMN['stroke_margin'], kernel.COLUMN['stroke_margin'] +
 _L, _LD, _LDD, _F = (slice(kernel.COLUMN[name], kernel.COLUMN[name] + 5)
                      for name in ('l', 'ld', 'ldd', 'f'))
 _TAU_C = kernel.COLUMN['tau_c']
+_new = tuple.__new__  # a NamedTuple of a tuple, without its __new__'s argument parsing
 
 
 @dataclass(slots=True)
@@ -91,15 +92,10 @@ class Computed:
 
 def compute(model: Model, motions: np.ndarray, wrenches: WrenchBatch) -> Computed:
     """Project and compute N validated motions (N, 19) under their external wrenches."""
-    loads = np.empty((motions.shape[0], LOAD_WIDTH))
-    loads[:, 0:3] = wrenches.force
-    loads[:, 3:6] = wrenches.moment
-    loads[:, 6] = wrenches.in_platform
-    return Computed(*solve_motions(model, motions, loads))
+    return Computed(*solve_motions(model, motions, wrenches.loads))
 
 
-@dataclass(frozen=True)
-class Verdict:
+class Verdict(NamedTuple):
     """What the sample rules say of N computed samples (indices into the batch)."""
 
     rejections: Dict[int, Rejection]
@@ -136,11 +132,11 @@ def judge(model: Model, config: PipelineConfig, computed: Computed, motions: np.
         if not abs(beta) <= np.pi / 2 or euler_singular(beta):
             rejections[i] = euler_rejection(names(i), motions[i, ORIENTATION], i)
             continue
-        r = rows[i]
+        r = rows[i].tolist()
         if r[_STATUS]:
-            rejections[i] = status_rejection(model, names(i), t[0:5], package_row(r), i)
+            rejections[i] = status_rejection(model, names(i), t[0:5], package_row(rows[i]), i)
             continue
-        gamma, gamma_d = float(r[_GAMMA]), float(r[_GAMMA_D])
+        gamma, gamma_d = r[_GAMMA], r[_GAMMA_D]
         if not yaw_disagrees(yaw_tol, rate_tol, t[15], t[16], gamma, gamma_d):
             continue
         text = yaw_text(names(i), yaw_tol, rate_tol, t[15], t[16], gamma, gamma_d)
@@ -148,7 +144,7 @@ def judge(model: Model, config: PipelineConfig, computed: Computed, motions: np.
             rejections[i] = Rejection('yaw_disagreement', text + ' (strict_yaw)', i)
         else:
             yaw.append((i, text + ': the constrained values are used'))
-    return Verdict(rejections, yaw)
+    return _new(Verdict, (rejections, yaw))
 
 
 def warn(counters: Counters, code: str, message: str) -> Notice:
@@ -187,7 +183,7 @@ class SampleOutcome:
         return None if self.computed is None else self.computed.result_at(0)
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class BatchOutcome:
     """
     What became of N samples computed together.
@@ -222,32 +218,31 @@ def compute_batch(model: Model, config: PipelineConfig, counters: Counters,
     computed = compute(model, motions, wrenches)
     verdict = judge(model, config, computed, motions, names, refused)
     notices: List[Notice] = []
-    if wrenches.expired.any():
-        expired = wrenches.expired.copy()
-        expired[list(refused)] = False
-        if expired.any():
-            counters.wrench_expired += int(expired.sum())
-            i = int(np.flatnonzero(expired)[0])
-            notices.append(expired_notice(counters, config, int(times_ns[i]),
-                                          int(wrenches.wrench_stamp_ns[i]),
-                                          int(wrenches.age_ns[i])))
-    notices += [warn(counters, 'yaw_disagreement', text)
-                for _, text in verdict.yaw_disagreements]
-    counters.yaw_warnings += len(verdict.yaw_disagreements)
-    bad = dict(refused)
-    bad.update(verdict.rejections)
-    n = times_ns.shape[0]
-    good = np.ones(n, dtype=bool)
-    if bad:
-        good[list(bad)] = False
+    expired = [i for i in wrenches.expired_samples() if i not in refused]
+    if expired:
+        counters.wrench_expired += len(expired)
+        first = wrenches.lookups[expired[0]]
+        notices.append(expired_notice(counters, config, int(times_ns[expired[0]]),
+                                      first.stamp_ns, first.age_ns))
+    if verdict.yaw_disagreements:
+        notices += [warn(counters, 'yaw_disagreement', text)
+                    for _, text in verdict.yaw_disagreements]
+        counters.yaw_warnings += len(verdict.yaw_disagreements)
+    bad = {**refused, **verdict.rejections}
+    n = len(times_ns)
+    good = np.empty(n, dtype=bool)
+    good.fill(True)  # np.ones costs ten times more for one sample
     # The latest computed sample's geometry (a rejected one's too: a negative margin or a
     # large condition number is what a monitor wants to see), but none from a pose at the
     # Euler singularity (its angles are undefined) or an unsolvable one.
-    last = next((i for i in range(n - 1, -1, -1) if i not in refused
-                 and (i not in bad or bad[i].code != 'euler_singularity')), -1)
+    last = n - 1
+    if bad:
+        good[list(bad)] = False
+        last = next((i for i in range(n - 1, -1, -1) if i not in refused
+                     and (i not in bad or bad[i].code != 'euler_singularity')), -1)
     if last >= 0:
-        row = computed.rows[last]
+        row = computed.rows[last].tolist()
         if not int(row[_STATUS]) & MEANINGLESS:
-            counters.note_geometry(row[_MARGIN], float(row[_COND]))
-    return BatchOutcome(times_ns, computed, good, tuple(bad[i] for i in sorted(bad)),
-                        tuple(notices))
+            counters.note_geometry(row[_MARGIN], row[_COND])
+    return BatchOutcome(times_ns, computed, good,
+                        tuple(bad[i] for i in sorted(bad)) if bad else (), tuple(notices))

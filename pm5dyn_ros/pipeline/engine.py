@@ -47,8 +47,8 @@ from pm5dyn_ros.pipeline.counters import Counters, TimingWindow
 from pm5dyn_ros.pipeline.gaps import StampGaps
 from pm5dyn_ros.pipeline.pairing import ACCEL, POSE, Sample, StampSynchronizer, TWIST
 from pm5dyn_ros.pipeline.rules import (
-    checked_pose, checked_vectors, frame_error, MessageError, Rejection, SAMPLE_FIELDS,
-    STAND_IN_ROW,
+    checked_pose, checked_vectors, FieldNames, frame_error, MessageError, Rejection,
+    SAMPLE_FIELDS, STAND_IN_ROW,
 )
 from pm5dyn_ros.pipeline.topics import (
     DESIRED_ACCEL, DESIRED_POSE, DESIRED_TRAJECTORY, DESIRED_TWIST, EXTERNAL_WRENCH,
@@ -169,10 +169,12 @@ class DynamicsEngine:
         See ``trajectory.compute_trajectory`` for the rules.
         """
         start = time.perf_counter_ns()
-        if len(trajectory):
-            times = trajectory.time_from_start_ns + trajectory.stamp_ns
+        n = len(trajectory)
+        if n:
+            tfs = trajectory.time_from_start_ns
+            stamp = trajectory.stamp_ns
             self.lane_hooks.observe_trajectory(
-                int(times[0]), int(times[1 if len(times) > 1 else 0]), int(times[-1]))
+                stamp + int(tfs[0]), stamp + int(tfs[1 if n > 1 else 0]), stamp + int(tfs[-1]))
         outcome = compute_trajectory(self._model, self._config, self._counters,
                                      self._wrenches, trajectory)
         if outcome.published:
@@ -223,7 +225,7 @@ class DynamicsEngine:
         out = compute_batch(self._model, self._config, self._counters,
                             np.array([_motion(sample)]), np.array([stamp]),
                             WrenchBatch.of([self._wrenches.take(stamp)]), {},
-                            lambda i: SAMPLE_FIELDS)
+                            _sample_fields)
         if out.rejections:
             first = out.rejections[0]
             return SampleOutcome(stamp, out.computed, self._count_rejection(
@@ -261,7 +263,7 @@ class DynamicsEngine:
         motions = np.array(rows, dtype=np.float64).reshape(n, len(STAND_IN_ROW))
         times = np.fromiter((s.stamp_ns for s in samples), dtype=np.int64, count=n)
         out = compute_batch(self._model, self._config, self._counters, motions, times,
-                            WrenchBatch.of(wrenches), refused, lambda i: SAMPLE_FIELDS)
+                            WrenchBatch.of(wrenches), refused, _sample_fields)
         for rejection in out.rejections:
             self._count_rejection(rejection)
         self._counters.computed += int(out.good.sum())
@@ -277,6 +279,11 @@ class DynamicsEngine:
             if frame_id != base:
                 return frame_error(PART_TOPICS[kind], frame_id, base)
         return None
+
+
+def _sample_fields(index: int) -> FieldNames:
+    """Name the fields of a three-topic sample (any index) in the texts."""
+    return SAMPLE_FIELDS
 
 
 def _motion(sample: Sample) -> Tuple[float, ...]:

@@ -23,7 +23,6 @@ the live node and the replay agree.
 from __future__ import annotations
 
 import bisect
-from dataclasses import dataclass
 import enum
 from typing import List, NamedTuple, Optional, Sequence, Tuple
 
@@ -76,38 +75,67 @@ def load_of(wrench: AppliedWrench) -> Load:
             1.0 if wrench.frame is WrenchFrame.PLATFORM else 0.0)  # type: ignore[return-value]
 
 
-@dataclass(frozen=True)
-class WrenchBatch:
+class WrenchBatch(NamedTuple):
     """
     The external wrench that applies to each of N samples (the rule's outcome).
 
-    ``force``, ``moment`` (N, 3), zero where none applies; ``in_platform`` (N,) True where
-    the wrench is in the platform frame; ``expired`` (N,) True where the latest wrench was
-    too old (zero applied), with its ``wrench_stamp_ns`` for the warning; ``age_ns`` the
-    age of the latest wrench (0 where there is none).
+    ``loads`` (N, 7) the kernel's loads (``load_of``; ``NO_LOAD`` where none applies),
+    ``lookups`` the N one-sample lookups they come from. The views ``force``, ``moment``
+    (N, 3) and ``in_platform`` (N,) and the arrays ``expired`` (N,), ``wrench_stamp_ns``
+    and ``age_ns`` read them; one sample costs one array.
     """
 
-    force: np.ndarray
-    moment: np.ndarray
-    in_platform: np.ndarray
-    expired: np.ndarray
-    wrench_stamp_ns: np.ndarray
-    age_ns: np.ndarray
+    loads: np.ndarray
+    lookups: Tuple[WrenchLookup, ...]
 
     @classmethod
     def of(cls, lookups: Sequence[WrenchLookup]) -> 'WrenchBatch':
         """Return the batch of N one-sample lookups (the replay collects them)."""
-        n = len(lookups)
-        fresh, gone = WrenchState.FRESH, WrenchState.EXPIRED
-        loads = np.array([load_of(look.wrench) if look.state is fresh  # type: ignore[arg-type]
-                          else NO_LOAD for look in lookups], dtype=np.float64).reshape(n, 7)
-        in_platform = loads[:, 6] != 0.0  # a zero wrench: in the platform frame, as NO_LOAD
-        expired = np.array([look.state is gone for look in lookups], dtype=bool)
-        stamps = np.array([look.stamp_ns if look.state is gone else 0 for look in lookups],
-                          dtype=np.int64)
-        ages = np.array([look.age_ns for look in lookups], dtype=np.int64)
-        force, moment = loads[:, 0:3], loads[:, 3:6]
-        return cls(force, moment, in_platform, expired, stamps, ages)
+        fresh = WrenchState.FRESH
+        loads = [load_of(look.wrench) if look.state is fresh  # type: ignore[arg-type]
+                 else NO_LOAD for look in lookups]
+        return _new(cls, (np.array(loads, dtype=np.float64) if loads
+                          else np.empty((0, len(NO_LOAD))), tuple(lookups)))
+
+    @property
+    def force(self) -> np.ndarray:
+        """Return the forces (N, 3), zero where none applies."""
+        return self.loads[:, 0:3]
+
+    @property
+    def moment(self) -> np.ndarray:
+        """Return the moments (N, 3) about the wrench frame's origin, zero where none applies."""
+        return self.loads[:, 3:6]
+
+    @property
+    def in_platform(self) -> np.ndarray:
+        """Return True (N,) where the wrench is in the platform frame (zero: as NO_LOAD)."""
+        return self.loads[:, 6] != 0.0
+
+    def expired_samples(self) -> List[int]:
+        """Return the indices of the samples whose latest wrench was too old (zero applied)."""
+        gone = WrenchState.EXPIRED
+        return [i for i, look in enumerate(self.lookups) if look.state is gone]
+
+    @property
+    def expired(self) -> np.ndarray:
+        """Return True (N,) where the latest wrench was too old (``expired_samples``)."""
+        expired = np.zeros(len(self.lookups), dtype=bool)
+        expired[self.expired_samples()] = True
+        return expired
+
+    @property
+    def wrench_stamp_ns(self) -> np.ndarray:
+        """Return the stamp (N,) of each expired wrench, for the warning (0 elsewhere)."""
+        stamps = np.zeros(len(self.lookups), dtype=np.int64)
+        for i in self.expired_samples():
+            stamps[i] = self.lookups[i].stamp_ns
+        return stamps
+
+    @property
+    def age_ns(self) -> np.ndarray:
+        """Return the age (N,) of the latest wrench at each sample (0 where there is none)."""
+        return np.array([look.age_ns for look in self.lookups], dtype=np.int64)
 
 
 #: Wrenches stamped ahead of the samples that a tracker keeps, by default.
