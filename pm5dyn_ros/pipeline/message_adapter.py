@@ -24,7 +24,8 @@ encodes bytes), but publishes the same messages.
 from __future__ import annotations
 
 from dataclasses import dataclass, fields
-from typing import Any, Dict, Optional
+import functools
+from typing import Any, Dict, Optional, Tuple
 
 from pm5dyn_ros.codec import objects
 from pm5dyn_ros.codec.builders import OutputBuilder, SampleMessages, TrajectoryMessages
@@ -128,4 +129,10 @@ class MessageAdapter:
 
 def _fields(outcome: object) -> Dict[str, Any]:
     """Return the fields of a (slots) dataclass outcome as a dict, values not copied."""
-    return {f.name: getattr(outcome, f.name) for f in fields(outcome)}
+    return {name: getattr(outcome, name) for name in _field_names(type(outcome))}
+
+
+@functools.lru_cache(maxsize=8)
+def _field_names(cls: type) -> Tuple[str, ...]:
+    """Return the field names of an outcome class (``dataclasses.fields`` once per class)."""
+    return tuple(f.name for f in fields(cls))
