@@ -13,6 +13,7 @@
 # limitations under the License.
 """Shared fixtures: the default model, the independent reference, random valid states."""
 
+import importlib
 import os
 from typing import Iterator, Tuple
 
@@ -25,6 +26,31 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 CONFIG = os.path.join(HERE, '..', 'config', 'pm5dyn.yaml')
 
 State = Tuple[np.ndarray, np.ndarray, np.ndarray]
+
+#: Test dependencies that test modules import at their top (requirements-test.txt). Without
+#: one, pytest would stop at the first import error having collected nothing; this says
+#: what to install instead. Optional ones (pinocchio, mcap, ROS) skip the tests they serve.
+REQUIRED = ('hypothesis', 'rosbags', 'scipy')
+
+
+def missing_requirements() -> Tuple[str, ...]:
+    """Return the REQUIRED modules that cannot be imported."""
+    missing = []
+    for name in REQUIRED:
+        try:
+            importlib.import_module(name)
+        except ImportError:
+            missing.append(name)
+    return tuple(missing)
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    """Stop with one line naming the missing test dependencies, before any collection."""
+    missing = missing_requirements()
+    if missing:
+        raise pytest.UsageError(
+            f'the tests need {", ".join(missing)}: python3 -m pip install -r '
+            'requirements-test.txt (under ROS, in the venv the README describes)')
 
 
 @pytest.fixture(scope='session')

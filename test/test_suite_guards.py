@@ -18,12 +18,18 @@ Under launch_testing's pytest plugin (``colcon test``) a skip raised while a mod
 imported (``pytest.importorskip`` or ``pytest.skip(allow_module_level=True)`` at module
 level) ends the collection of the whole suite: ``collected 0 items / 1 skipped``. So no
 test module may skip at import time; each uses a ``pytestmark = pytest.mark.skipif(...)``.
+A required test dependency that is missing stops the run before collection with one line
+that names it (``conftest.pytest_configure``), not with an import error and 0 tests.
 """
 
 import ast
+import os
 from pathlib import Path
+import subprocess
+import sys
 from typing import Iterator, List
 
+from conftest import REQUIRED
 import pytest
 
 TEST_DIR = Path(__file__).resolve().parent
@@ -65,3 +71,25 @@ def test_the_guard_sees_an_import_time_skip() -> None:
            "def f():\n    pytest.importorskip('n')\n")
     calls = [c for c in _module_level_calls(ast.parse(src)) if _is_import_time_skip(c)]
     assert sorted(c.lineno for c in calls) == [3, 6]
+
+
+HIDE = """import importlib.abc, sys
+class _Hide(importlib.abc.MetaPathFinder):
+    def find_spec(self, name, path=None, target=None):
+        if name.split('.')[0] == {name!r}:
+            raise ModuleNotFoundError(name)
+sys.meta_path.insert(0, _Hide())
+"""
+
+
+@pytest.mark.parametrize('name', REQUIRED)
+def test_a_missing_requirement_is_named_before_collection(name: str, tmp_path: Path) -> None:
+    """With one required module hidden, pytest exits 4 (usage error) naming it."""
+    (tmp_path / 'sitecustomize.py').write_text(HIDE.format(name=name))
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
+        [str(tmp_path)] + [p for p in os.environ.get('PYTHONPATH', '').split(os.pathsep) if p]))
+    r = subprocess.run([sys.executable, '-m', 'pytest', '-q', '-p', 'no:cacheprovider',
+                        str(TEST_DIR / 'test_gaps.py')], capture_output=True, text=True,
+                       env=env, cwd=str(TEST_DIR.parent), timeout=120)
+    assert r.returncode == 4, r.stdout + r.stderr
+    assert f'the tests need {name}' in r.stderr, r.stdout + r.stderr
