@@ -185,3 +185,22 @@ dynamics_node:
         rotor_inertia: [0.0, 0.0, 0.0, 0.0, 0.0]
         # ball-screw lead per leg (m per revolution) [m] (> 0.0)
         screw_lead: [0.01, 0.01, 0.01, 0.01, 0.01]
+      limits:
+        # drive limit: peak actuator force |f|, legs 1..5 (0 = no limit) [N] (>= 0.0; one value
+        # for every leg, or 5)
+        peak_force: [0.0, 0.0, 0.0, 0.0, 0.0]
+        # drive limit: continuous (RMS) actuator force over rms_window, legs 1..5 (0 = no
+        # limit) [N] (>= 0.0; one value for every leg, or 5)
+        rms_force: [0.0, 0.0, 0.0, 0.0, 0.0]
+        # drive limit: leg speed |ldot|, legs 1..5 (0 = no limit) [m/s] (>= 0.0; one value for
+        # every leg, or 5)
+        speed: [0.0, 0.0, 0.0, 0.0, 0.0]
+        # drive limit: leg acceleration |lddot|, legs 1..5 (0 = no limit) [m/s^2] (>= 0.0; one
+        # value for every leg, or 5)
+        acceleration: [0.0, 0.0, 0.0, 0.0, 0.0]
+        # drive limit: motor power |f ldot|, legs 1..5 (0 = no limit) [W] (>= 0.0; one value
+        # for every leg, or 5)
+        power: [0.0, 0.0, 0.0, 0.0, 0.0]
+        # window of the RMS force (0 = the whole trajectory, the duty cycle; docs/limits.md)
+        # [s] (>= 0.0)
+        rms_window: 0.0

@@ -31,6 +31,7 @@ from typing import Any, Dict, Mapping, Tuple, Union
 import numpy as np
 from pm5dyn_ros.core.dynamics import inverse_dynamics, Status
 from pm5dyn_ros.core.errors import ModelError
+from pm5dyn_ros.core.limits import DriveLimits, Quantity
 from pm5dyn_ros.core.model import Body, Inertia, Model, Vec3f
 from pm5dyn_ros.core.parameters import (
     coerce, flatten_parameters, MODEL_PARAMETERS, NUM_LEGS, ParameterValue,
@@ -62,6 +63,9 @@ _FIELDS: Dict[str, str] = {
     'rotor_inertia': 'model.actuators.rotor_inertia',
     'screw_lead': 'model.actuators.screw_lead',
 }
+#: The drive limits' parameter names (``DriveLimits`` field -> name); 0 = no limit.
+LIMITS: Dict[str, str] = {**{q.value: f'model.limits.{q.value}' for q in Quantity},
+                          'rms_window': 'model.limits.rms_window'}
 _TRIPLES = ('gravity', 'base_joints', 'platform_joints', 'platform_com')
 
 
@@ -116,6 +120,9 @@ def model_parameters(model: Model) -> Dict[str, ParameterValue]:
         out[f'{prefix}.inertia'] = body.inertia
         if f'{prefix}.com_offset' in MODEL_PARAMETERS:
             out[f'{prefix}.com_offset'] = body.com_offset
+    for attr, name in LIMITS.items():
+        value = getattr(model.limits, attr)
+        out[name] = tuple(map(float, value)) if isinstance(value, tuple) else float(value)
     return {name: out[name] for name in MODEL_PARAMETERS}
 
 
@@ -138,7 +145,8 @@ def _assemble(v: Dict[str, ParameterValue]) -> Model:
             value = _triples(value)  # type: ignore[arg-type]
             value = value[0] if attr in ('gravity', 'platform_com') else value
         fields[attr] = value
-    return Model(**fields, **bodies)
+    limits = DriveLimits(**{attr: v[name] for attr, name in LIMITS.items()})  # type: ignore
+    return Model(**fields, **bodies, limits=limits)
 
 
 def _body(v: Dict[str, ParameterValue], prefix: str, axisymmetric: bool) -> Body:

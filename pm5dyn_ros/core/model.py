@@ -29,6 +29,7 @@ import math
 from typing import Tuple
 
 from pm5dyn_ros.core import kernel
+from pm5dyn_ros.core.limits import DriveLimits
 
 Vec3f = Tuple[float, float, float]
 Inertia = Tuple[float, float, float, float, float, float]  # Ixx Iyy Izz Ixy Ixz Iyz
@@ -57,7 +58,8 @@ class Model:
     (any friction or rotor inertia), ``platform_rotational_inertia`` (platform + flange,
     both fixed to {B}), ``upu_rod_inertia`` (UPU cylinder + piston, one frame and motion),
     ``ups_transverse_inertia`` (UPS cylinder + piston Ixx) and ``kernel_parameters`` (the
-    values packed for the compiled kernel, ``kernel.PARAMETER_LAYOUT``).
+    values packed for the compiled kernel, ``kernel.PARAMETER_LAYOUT``). ``limits`` are the
+    drives' limits (``core.limits``, docs/limits.md); the dynamics do not read them.
     """
 
     gravity: Vec3f
@@ -83,6 +85,7 @@ class Model:
     coulomb_velocity: float
     rotor_inertia: Tuple[float, ...]
     screw_lead: Tuple[float, ...]
+    limits: DriveLimits = field(default_factory=DriveLimits)
     reflected_mass: Tuple[float, ...] = field(init=False, repr=False, compare=False)
     has_drive_terms: bool = field(init=False, repr=False, compare=False)
     platform_rotational_inertia: Inertia = field(init=False, repr=False, compare=False)

@@ -48,7 +48,8 @@ class ParameterSpec:
     tuple of floats (double array of that length) or of strings (string array). Bounds
     apply to every element: ``low`` / ``high`` inclusive unless ``low_open`` /
     ``high_open``. ``rule`` describes a check made on the whole set (e.g. positive
-    definite), ``default_text`` a readable form of a long default, for the docs.
+    definite), ``default_text`` a readable form of a long default, for the docs. A
+    ``per_leg`` array (one value per leg) also takes a list of one value, for every leg.
     """
 
     name: str
@@ -62,6 +63,12 @@ class ParameterSpec:
     read_only: bool = False
     rule: str = ''
     default_text: str = ''
+    per_leg: bool = False
+
+    def __post_init__(self) -> None:
+        """Reject a ``per_leg`` spec that is not a double array of one value per leg."""
+        if self.per_leg and self.length != NUM_LEGS:
+            raise ValueError(f'per-leg parameter {self.name!r} needs {NUM_LEGS} defaults')
 
     @property
     def length(self) -> Optional[int]:
@@ -177,10 +184,13 @@ def _numbers(spec: ParameterSpec, raw: Any, error: Type[ParameterError]) -> Tupl
         ok = not isinstance(raw, str) and len(items) == len(raw)
     except (TypeError, ValueError):
         ok = False
+    counts = f'1 (every leg) or {want}' if spec.per_leg else f'{want}'
     if not ok:
-        raise error(spec.name, raw, f'expected a list of {want} numbers')
+        raise error(spec.name, raw, f'expected a list of {counts} numbers')
+    if spec.per_leg and len(items) == 1:
+        items = items * NUM_LEGS
     if len(items) != want:
-        raise error(spec.name, raw, f'expected {want} numbers, got {len(items)}')
+        raise error(spec.name, raw, f'expected {counts} numbers, got {len(items)}')
     if not all(math.isfinite(v) for v in items):
         raise error(spec.name, raw, 'every element must be finite')
     return tuple(items)
@@ -223,6 +233,16 @@ def _body(prefix: str, what: str, mass: float, inertia: Tuple[float, ...], frame
     if com is not None:
         specs += (ParameterSpec(f'{prefix}.com_offset', com[0], 'm', com[1], low=0.0),)
     return specs
+
+
+_LIMITS = 'model.limits.'
+
+
+def _limit(name: str, unit: str, what: str) -> ParameterSpec:
+    """Return the spec of one drive limit: per leg, 0 = no limit (docs/limits.md)."""
+    return ParameterSpec(_LIMITS + name, (0.0,) * NUM_LEGS, unit,
+                         f'drive limit: {what}, legs 1..5 (0 = no limit)', low=0.0,
+                         rule='one value for every leg, or 5', per_leg=True)
 
 
 #: Every model parameter; the defaults are the paper's machine (docs/model.md section 2).
@@ -280,6 +300,14 @@ MODEL_PARAMETERS: Dict[str, ParameterSpec] = spec_table(
                   'motor + screw inertia per leg', low=0.0),
     ParameterSpec('model.actuators.screw_lead', (0.01,) * NUM_LEGS, 'm',
                   'ball-screw lead per leg (m per revolution)', low=0.0, low_open=True),
+    _limit('peak_force', 'N', 'peak actuator force |f|'),
+    _limit('rms_force', 'N', 'continuous (RMS) actuator force over rms_window'),
+    _limit('speed', 'm/s', 'leg speed |ldot|'),
+    _limit('acceleration', 'm/s^2', 'leg acceleration |lddot|'),
+    _limit('power', 'W', 'motor power |f ldot|'),
+    ParameterSpec(_LIMITS + 'rms_window', 0.0, 's',
+                  'window of the RMS force (0 = the whole trajectory, the duty cycle; '
+                  'docs/limits.md)', low=0.0),
 )
 
 

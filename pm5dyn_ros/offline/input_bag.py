@@ -130,11 +130,11 @@ def write_trajectory_bag(path: Path, options: TrajectoryOptions,
         raise TrajectoryError(f'chunk ({options.chunk}) needs mode trajectory: the three '
                               'topics carry one sample per message')
     _wrench_spacing(options)  # refuses a chunk whose load the node could not apply
+    all_stamps = sample_stamps(options, times)
     if measured is not None and not (np.isfinite(measured.noise) and measured.noise >= 0.0):
         raise TrajectoryError(f'noise must be a finite force >= 0 N, got {measured.noise}')
     topics = topics or BagTopics()
     model = model or default_model()
-    start_ns = seconds_to_ns(options.start)
     with BagWriter(path, options.storage, force=force) as bag:
         types = MessageTypes.from_rosbags(bag.typestore)
         names = INPUTS if options.mode == 'topics' else (EXTERNAL_WRENCH, DESIRED_TRAJECTORY)
@@ -148,7 +148,7 @@ def write_trajectory_bag(path: Path, options: TrajectoryOptions,
         noise = None if measured is None else np.random.default_rng(measured.seed)
         for first in range(0, times.size, step):
             t = times[first:first + step]
-            stamps = start_ns + np.array([seconds_to_ns(float(v)) for v in t], dtype=np.int64)
+            stamps = all_stamps[first:first + step]
             states = motion(t)
             write(bag, types, model, topics, options, stamps, states)
             if measured is not None:
@@ -156,6 +156,12 @@ def write_trajectory_bag(path: Path, options: TrajectoryOptions,
             if progress is not None:
                 progress(min(first + step, times.size), times.size)
     return int(times.size)
+
+
+def sample_stamps(options: TrajectoryOptions, times: np.ndarray) -> np.ndarray:
+    """Return the header stamps (ns) of samples at ``times`` (s): start + t, exact ns."""
+    start_ns = seconds_to_ns(options.start)
+    return start_ns + np.array([seconds_to_ns(float(v)) for v in times], dtype=np.int64)
 
 
 def _write_topics(bag: BagWriter, types: MessageTypes, model: Model,

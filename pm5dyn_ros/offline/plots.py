@@ -29,6 +29,8 @@ from typing import Any, Dict, List, Optional
 
 import numpy as np
 from pm5dyn_ros.core import Pm5dynError
+from pm5dyn_ros.core.limits import Quantity
+from pm5dyn_ros.offline.limits_report import LimitsReport
 
 #: Figure size in inches and resolution: 1000 x 700 pixels.
 FIGSIZE = (10.0, 7.0)
@@ -113,8 +115,13 @@ def wrapped_title(title: str) -> str:
 
 
 def plot_forces(path: Path, t: np.ndarray, f: np.ndarray, tau_c: np.ndarray,
-                title: str) -> None:
-    """Draw forces (top panel) and tau_c (bottom panel) against t and save the file."""
+                title: str, limits: Optional[LimitsReport] = None) -> None:
+    """
+    Draw forces (top panel) and tau_c (bottom panel) against t and save the file.
+
+    With a drive limits' report, the peak-force limits are dashed lines and the spans of
+    samples over any limit are shaded red on both panels (docs/limits.md §4).
+    """
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -133,6 +140,8 @@ def plot_forces(path: Path, t: np.ndarray, f: np.ndarray, tau_c: np.ndarray,
     ax_t.set_xlabel('time t (s)')
     ax_t.grid(True, alpha=0.3)
     ax_t.legend(loc='upper left', bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
+    if limits is not None:
+        _mark_limits(ax_f, ax_t, limits)
     if len(t):
         ax_t.set_xlim(float(t[0]), float(t[-1]))
     text = wrapped_title(title)
@@ -141,3 +150,22 @@ def plot_forces(path: Path, t: np.ndarray, f: np.ndarray, tau_c: np.ndarray,
     fig.subplots_adjust(left=0.09, right=0.86, top=1.0 - (0.25 + 0.3 * lines) / FIGSIZE[1],
                         bottom=0.08, hspace=0.08)
     save_figure(fig, path)
+
+
+def _mark_limits(ax_f: Any, ax_t: Any, limits: LimitsReport) -> None:
+    """Draw the peak-force limits and shade where any limit is exceeded."""
+    bound = limits.limits.bound(Quantity.PEAK_FORCE)
+    for value in sorted(set(bound[np.isfinite(bound)].tolist())):
+        legs = np.flatnonzero(bound == value)
+        label = 'limit' if legs.size == bound.size else 'limit ' + ','.join(
+            str(k + 1) for k in legs)
+        for sign in (1.0, -1.0):
+            ax_f.axhline(sign * value, color='red', linestyle='--', linewidth=1.0,
+                         label=label if sign > 0 else None)
+    for a, b in limits.spans:
+        for ax in (ax_f, ax_t):
+            ax.axvspan(a, b if b > a else a + 1e-3, color='red', alpha=0.2, linewidth=0)
+    if limits.spans:
+        ax_f.plot([], [], color='red', alpha=0.2, linewidth=8, label='over a limit')
+    ax_f.legend(loc='upper left', bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0,
+                title='leg')

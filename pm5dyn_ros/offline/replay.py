@@ -127,7 +127,7 @@ class _Sinks:
         good = outcome.good
         stamps, times, x = outcome.times_ns[good], times[good], outcome.x[good]
         res = result_rows(outcome.computed.result(), good)
-        self._record(stamps, x, res, summary)
+        self._record(stamps, x, res, summary, outcome.computed.task[good])
         if self.bag is not None and len(stamps):
             self.bag.write_rows(self.sample_topics, times, self.encoder.sample_records(
                 stamps, res.f, res.l, res.ld, res.tau_c, res.tau_c_vec))
@@ -148,13 +148,14 @@ class _Sinks:
                 self.bag.write_raw(self.topics[name], time_ns, data)
         rows = np.array(outcome.published, dtype=np.int64)
         assert outcome.x is not None
+        assert outcome.computed is not None
         self._record(np.array(outcome.point_times_ns, dtype=np.int64)[rows], outcome.x[rows],
-                     outcome.published_result(), summary)
+                     outcome.published_result(), summary, outcome.computed.task[rows])
 
     def _record(self, stamps: np.ndarray, x: np.ndarray, res: DynamicsResult,
-                summary: ReplaySummary) -> None:
-        """Account for accepted samples in the summary, the CSV and the plot."""
-        summary.add_results(stamps, res)
+                summary: ReplaySummary, task: np.ndarray) -> None:
+        """Account for accepted samples (task rows ``task``) in summary, CSV and plot."""
+        summary.add_results(stamps, res, task)
         if len(stamps) == 0:
             return
         if self.origin_ns is None:
@@ -216,7 +217,7 @@ def replay(in_bag: Path, options: ReplayOptions, outputs: ReplayOutputs,
     for path in (outputs.csv, outputs.plot, outputs.rejections):
         if path is not None:
             prepare_output(path, outputs.force)
-    summary = ReplaySummary()
+    summary = ReplaySummary.for_model(options.model)
     with BagReader(in_bag) as reader:
         have = reader.topics()
         motion = topics.types(MOTION_INPUTS)
@@ -253,7 +254,7 @@ def replay(in_bag: Path, options: ReplayOptions, outputs: ReplayOutputs,
         t, f, tau = sinks.series.arrays()
         title = outputs.title or ('pm5dyn replay of ' + in_bag.name + ': '
                                   + describe_wrench(seen.first, seen.constant))
-        plot_forces(outputs.plot, t, f, tau, title)
+        plot_forces(outputs.plot, t, f, tau, title, summary.limits)
     if error is not None:
         error.summary = summary  # type: ignore[attr-defined]
         raise error

@@ -19,7 +19,8 @@ from dataclasses import dataclass, field
 from typing import Dict, List, Optional, Tuple
 
 import numpy as np
-from pm5dyn_ros.core import DynamicsResult
+from pm5dyn_ros.core import DynamicsResult, Model
+from pm5dyn_ros.offline.limits_report import LimitsReport
 from pm5dyn_ros.offline.rejections import Rejections
 from pm5dyn_ros.pipeline import Counters, REJECTION_REASONS
 
@@ -52,16 +53,35 @@ class ReplaySummary:
     max_cond: Extreme = field(default_factory=Extreme)
     error: Optional[str] = None
     rejections: Rejections = field(default_factory=Rejections)  # the rejected inputs
+    limits: Optional[LimitsReport] = None  # the drive limits' verdict (a model with limits)
+
+    @classmethod
+    def for_model(cls, model: Model) -> 'ReplaySummary':
+        """Return an empty summary that judges the drive limits when ``model`` has any."""
+        return cls(limits=LimitsReport(model) if model.limits.active else None)
+
+    @property
+    def limits_exceeded(self) -> bool:
+        """Return True when a drive limit is exceeded (False without limits)."""
+        return self.limits is not None and not self.limits.inside
 
     @property
     def rejected_total(self) -> int:
         """Return the number of samples (or points) that were rejected."""
         return sum(self.counts.rejected.values())
 
-    def add_results(self, stamps_ns: np.ndarray, res: DynamicsResult) -> None:
-        """Account for the extremes of a chunk of valid results (rows of ``res``)."""
+    def add_results(self, stamps_ns: np.ndarray, res: DynamicsResult,
+                    task: Optional[np.ndarray] = None) -> None:
+        """
+        Account for the extremes of a chunk of valid results (rows of ``res``).
+
+        ``task`` (N, >= 15: x, xd, xdd, as the pipeline's ``Computed.task``) feeds the
+        drive limits' report, when there is one.
+        """
         if len(stamps_ns) == 0:
             return
+        if self.limits is not None and task is not None:
+            self.limits.add(stamps_ns, task, res)
         if self.first_stamp_ns is None:
             self.first_stamp_ns = int(stamps_ns[0])
         for k in range(5):
@@ -116,6 +136,8 @@ class ReplaySummary:
                          f'{self._t(self.max_cond)}'))
         width = max(len(name) for name, _ in rows)
         lines = [f'{name:<{width}}  {value}'.rstrip() for name, value in rows]
+        if self.limits is not None:
+            lines.append(self.limits.text())
         if self.rejections.count:
             lines.append(self.rejections.text())
         if self.error:

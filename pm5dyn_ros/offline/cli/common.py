@@ -21,16 +21,19 @@ stderr and returns the exit code of the error's kind.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import enum
+from pathlib import Path
 import sys
 from typing import Any, Callable, List, Optional, Sequence, TextIO
 
-from pm5dyn_ros.core import ModelError, Pm5dynError
+from pm5dyn_ros.core import default_model, Model, model_from_yaml, ModelError, Pm5dynError
 from pm5dyn_ros.ident.regressor import IdentificationError, IdentificationErrorCode
 from pm5dyn_ros.offline.bagio import CorruptBagError, MessageTypeError, MissingTopicError
 from pm5dyn_ros.offline.bagio import NotABagError, OutputExistsError
 from pm5dyn_ros.offline.bagtopics import RemapError
 from pm5dyn_ros.offline.input_bag import TrajectoryError
+from pm5dyn_ros.offline.limits_report import LimitsReport
 from pm5dyn_ros.offline.plots import PlotError
 from pm5dyn_ros.offline.rosbags_api import MissingDependencyError
 from pm5dyn_ros.pipeline import ConfigError, PipelineConfig
@@ -50,6 +53,7 @@ class ExitCode(enum.IntEnum):
     NOT_EXCITED = 9      # identification: the data do not excite some base parameters
     FIT = 10             # identification: the consistent fit failed or gives no valid model
     FAULT = 11           # closed loop: a simulated run faulted (diverged); outputs written
+    LIMITS = 12          # a drive limit (model.limits) is exceeded; outputs written
     INTERRUPTED = 130    # Ctrl-C
 
 
@@ -95,6 +99,34 @@ def add_pairing_options(p: argparse.ArgumentParser, what: str) -> None:
                    help=f'pairing tolerance of the stamps of {what} in s (%(default)g: exact)')
     p.add_argument('--wrench-timeout', type=float, default=d.wrench_timeout, metavar='S',
                    help='age in s after which a wrench no longer applies (%(default)g)')
+
+
+def add_limit_options(p: argparse.ArgumentParser) -> None:
+    """Add ``--rms-window``: the window of the RMS force against the drives' limits."""
+    p.add_argument('--rms-window', type=float, metavar='S',
+                   help='window in s of the RMS force against model.limits.rms_force '
+                   '(default: model.limits.rms_window of --params; 0 = the whole run)')
+
+
+def limits_model(p: argparse.ArgumentParser, params: Optional[Path],
+                 rms_window: Optional[float]) -> Model:
+    """Return the model of ``--params`` (or the default) with ``--rms-window``, or exit 2."""
+    model = model_from_yaml(params) if params else default_model()
+    if rms_window is None:
+        return model
+    if not (rms_window >= 0.0 and rms_window < float('inf')):
+        p.error(f'--rms-window {rms_window!r}: must be a finite time >= 0 s')
+    return dataclasses.replace(model, limits=dataclasses.replace(model.limits,
+                                                                 rms_window=rms_window))
+
+
+def limits_verdict(prog: str, report: Optional[LimitsReport], err: TextIO) -> ExitCode:
+    """Return LIMITS (saying so on ``err``) when ``report`` has a limit exceeded, else OK."""
+    if report is None or report.inside:
+        return ExitCode.OK
+    err.write(f'{prog}: a drive limit is exceeded (exit code {int(ExitCode.LIMITS)}); '
+              f'time-scaling factor: {report.scale.text()}\n')
+    return ExitCode.LIMITS
 
 
 def pairing_config(p: argparse.ArgumentParser, args: argparse.Namespace,

@@ -20,10 +20,12 @@ from pathlib import Path
 import sys
 from typing import List, Optional, Sequence
 
-from pm5dyn_ros.core import default_model, model_from_yaml
 from pm5dyn_ros.offline.bagio import CorruptBagError, Storage
 from pm5dyn_ros.offline.bagtopics import BagTopics
-from pm5dyn_ros.offline.cli.common import add_pairing_options, ExitCode, pairing_config, run
+from pm5dyn_ros.offline.cli.common import (
+    add_limit_options, add_pairing_options, limits_model, limits_verdict, pairing_config,
+    run,
+)
 from pm5dyn_ros.offline.progress import Progress
 from pm5dyn_ros.offline.replay import replay, ReplayOptions, ReplayOutputs
 
@@ -51,7 +53,9 @@ def parser() -> argparse.ArgumentParser:
                    help='also write every rejected input (stamp, topic, code, field, value '
                    'and rule) to a CSV; the summary lists the first few')
     p.add_argument('--params', type=Path, metavar='pm5dyn.yaml',
-                   help='ROS 2 parameters file of the model (default: the embedded model)')
+                   help='ROS 2 parameters file of the model (default: the embedded model); '
+                   'its model.limits are checked (exit code 12 when exceeded)')
+    add_limit_options(p)
     p.add_argument('--topics', action='append', default=[], metavar='NAME:=/TOPIC',
                    help='bag topic of a node topic, e.g. desired_pose:=/robot/pose '
                    '(repeatable, or comma separated)')
@@ -71,7 +75,7 @@ def main(argv: List[str]) -> int:
     if args.no_bag and args.output is not None:
         p.error(f'-o/--output {args.output} and --no-bag contradict each other: drop one')
     config = pairing_config(p, args, strict_yaw=args.strict_yaw)
-    model = model_from_yaml(args.params) if args.params else default_model()
+    model = limits_model(p, args.params, args.rms_window)
     options = ReplayOptions(model=model, topics=BagTopics().remapped(args.topics),
                             config=config)
     bag = None
@@ -94,7 +98,7 @@ def main(argv: List[str]) -> int:
     written = [str(p) for p in (bag, args.csv, args.plot, args.rejections) if p is not None]
     if written:
         print('wrote ' + ', '.join(written))
-    return ExitCode.OK
+    return limits_verdict(PROG, summary.limits, sys.stderr)
 
 
 def entry(argv: Optional[Sequence[str]] = None) -> int:

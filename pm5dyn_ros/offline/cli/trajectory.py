@@ -20,16 +20,19 @@ from pathlib import Path
 import sys
 from typing import List, Optional, Sequence
 
-from pm5dyn_ros.core import default_model, model_from_yaml
+from pm5dyn_ros.core import Model, model_from_yaml, WrenchFrame
+from pm5dyn_ros.core.timescale import slowed
 from pm5dyn_ros.ident.excitation import DEFAULT_HARMONICS, DEFAULT_PERIOD
 from pm5dyn_ros.offline.bagio import Storage
 from pm5dyn_ros.offline.bagtopics import BagTopics
-from pm5dyn_ros.offline.cli.common import ExitCode, run
+from pm5dyn_ros.offline.cli.common import add_limit_options, limits_model, limits_verdict, run
 from pm5dyn_ros.offline.input_bag import (
-    DEFAULT_START, MeasuredForces, MODES, Motion, TrajectoryOptions, write_trajectory_bag,
+    DEFAULT_START, MeasuredForces, MODES, Motion, sample_stamps, TrajectoryOptions,
+    write_trajectory_bag,
 )
+from pm5dyn_ros.offline.limits_report import check_trajectory, LimitsReport
 from pm5dyn_ros.offline.progress import Progress
-from pm5dyn_ros.paper import circle_trajectory, DURATION, LOAD_CASES
+from pm5dyn_ros.paper import circle_trajectory, DURATION, LOAD_CASES, sample_times
 
 PROG = 'pm5dyn-trajectory'
 
@@ -79,7 +82,12 @@ def parser() -> argparse.ArgumentParser:
                    help='seed of the excitation design and of the noise (%(default)d)')
     p.add_argument('--params', type=Path, metavar='pm5dyn.yaml',
                    help='parameters file of the model the trajectory is designed and '
-                   'converted with (default: the embedded model)')
+                   'converted with (default: the embedded model); its model.limits are '
+                   'checked on the trajectory (exit code 12 when exceeded)')
+    p.add_argument('--time-scale', type=float, default=1.0, metavar='S',
+                   help='slow the trajectory by S: x(t) -> x(t/S), e.g. the factor a limit '
+                   'check reports (%(default)g; the default duration stretches with it)')
+    add_limit_options(p)
     p.add_argument('--measured', type=Path, metavar='TRUE.yaml',
                    help='also write measured_joint_state: the lengths, rates and forces '
                    'this (true) model needs, as a machine that tracks perfectly would '
@@ -99,10 +107,12 @@ def main(argv: List[str]) -> int:
     if args.noise and args.measured is None:
         p.error(f'--noise {args.noise:g} acts on the measured forces: give --measured '
                 'TRUE.yaml too (or drop --noise)')
+    if not (args.time_scale > 0.0 and args.time_scale < float('inf')):
+        p.error(f'--time-scale {args.time_scale!r}: must be a finite factor > 0')
     case = args.case or 'a'
-    model = model_from_yaml(args.params) if args.params else default_model()
+    model = limits_model(p, args.params, args.rms_window)
     motion: Motion = circle_trajectory
-    duration = DURATION if args.duration is None else args.duration
+    duration = DURATION * args.time_scale if args.duration is None else args.duration
     if args.excitation:
         from pm5dyn_ros.ident import design_excitation
         print(f'designing the excitation (period {args.period:g} s, {args.harmonics} '
@@ -116,13 +126,16 @@ def main(argv: List[str]) -> int:
         finally:
             bar.close()
         motion = design.sample
-        duration = design.period if args.duration is None else args.duration
+        duration = (design.period * args.time_scale if args.duration is None
+                    else args.duration)
         lim = design.limits
         print(f'excitation: base regressor condition number {design.condition_number:.4g}; '
               f'stroke margin '
               f'{lim.stroke_margin * 1e3:.1f} mm, largest Jacobian condition '
               f'{lim.jacobian_condition:.4g}, leg speed {lim.leg_speed:.3g} m/s, leg '
               f'acceleration {lim.leg_acceleration:.3g} m/s^2')
+    if args.time_scale != 1.0:
+        motion = slowed(motion, args.time_scale)
     measured = None
     if args.measured is not None:
         measured = MeasuredForces(model_from_yaml(args.measured), args.noise, args.seed)
@@ -143,7 +156,19 @@ def main(argv: List[str]) -> int:
     extra = '' if measured is None else f', measured_joint_state (noise {args.noise:g} N)'
     print(f'wrote {n} samples ({what}, load case {case}, {args.rate:g} Hz, {form}{extra}, '
           f'{options.storage.value}) to {args.out_bag}')
-    return ExitCode.OK
+    report = check_limits(model, options, motion) if model.limits.active else None
+    if report is not None:
+        print(report.text())
+    return limits_verdict(PROG, report, sys.stderr)
+
+
+def check_limits(model: Model, options: TrajectoryOptions, motion: Motion) -> LimitsReport:
+    """Return the drive limits' report on the samples the bag holds (stamps, load)."""
+    times = sample_times(options.rate, options.duration)
+    stamps = sample_stamps(options, times)
+    load = LOAD_CASES[options.case]
+    return check_trajectory(model, stamps, *motion(times), load.force, load.moment,
+                            WrenchFrame.PLATFORM)
 
 
 def entry(argv: Optional[Sequence[str]] = None) -> int:

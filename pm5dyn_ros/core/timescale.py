@@ -1,0 +1,300 @@
+# Copyright 2026 pm5dyn_ros contributors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+"""
+The time-scaling factor that brings a trajectory inside the drives' limits (docs/limits.md §3).
+
+Slowing a trajectory by s (x(t) -> x(t/s)) divides every velocity by s and every
+acceleration by s^2 (γ̇, l̇ too: they are linear in ẋ; γ̈, l̈ quadratic in (ẋ, ẍ)). With
+w = 1/s, each actuator force splits into parts that scale differently:
+
+    f(w) = f_static + f_inertial w^2 + c_v l̇ w + c_c tanh(l̇ w / v_c)
+
+f_static (gravity and the external load) does not scale; f_inertial (the rigid bodies'
+inertial and velocity-product terms, plus the reflected rotor mass times l̈) scales with
+w^2; the viscous and Coulomb terms are the model's drive terms. ``split_forces`` computes
+the split from a computed batch: f_inertial is the inverse dynamics of the same motion
+without gravity and load, f_static the rest of f_rigid. Leg speed is |l̇| w, acceleration
+|l̈| w^2, power |f(w) l̇| w, and the RMS window of W seconds covers W w of the original time.
+
+``time_scale`` returns the smallest s from which every slower run is inside every limit:
+each sample's largest violating s is found on a logarithmic grid of s (``GRID``) from
+slow to fast and refined by bisection, the RMS rating likewise on the whole series. When
+the static part alone exceeds a limit, no slowing helps: ``TimeScale.exists`` is False.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import Callable, Optional, Tuple, Union
+
+import numpy as np
+from pm5dyn_ros.core.dynamics import inverse_dynamics_batch
+from pm5dyn_ros.core.limits import (
+    DriveLimits, NUM_LEGS, peak_rms, Quantity, SAMPLE_QUANTITIES, Utilisation, utilisation,
+)
+from pm5dyn_ros.core.model import Model
+
+#: A time-scale argument w = 1/s: one number, or one per sample ((N, 1)).
+Scale = Union[float, np.ndarray]
+#: A trajectory: times t (N,) in s -> x, xd, xdd (each (N, 5)).
+Motion = Callable[[np.ndarray], Tuple[np.ndarray, np.ndarray, np.ndarray]]
+
+#: The grid of s searched, from slow to fast: 10^3 down to 10^-3, 32 points a decade.
+GRID = np.logspace(3.0, -3.0, 6 * 32 + 1)
+#: Bisection steps after the grid: the grid step / 2^40, far below any tolerance.
+BISECTIONS = 40
+
+
+@dataclass(frozen=True)
+class ForceSplit:
+    """
+    The parts of N samples' forces that scale differently with the time scale, (N, 5) each.
+
+    ``static``: gravity and external load; ``inertial``: the part proportional to 1/s^2;
+    ``ld``, ``ldd``: leg rates and accelerations at s = 1 (the drive terms follow from
+    them and the model).
+    """
+
+    static: np.ndarray
+    inertial: np.ndarray
+    ld: np.ndarray
+    ldd: np.ndarray
+
+    def select(self, rows: np.ndarray) -> 'ForceSplit':
+        """Return the split of the samples ``rows`` (index or mask)."""
+        return ForceSplit(self.static[rows], self.inertial[rows], self.ld[rows],
+                          self.ldd[rows])
+
+    @staticmethod
+    def concatenate(parts: Tuple['ForceSplit', ...]) -> 'ForceSplit':
+        """Return the splits of several batches as one."""
+        if not parts:
+            empty = np.zeros((0, NUM_LEGS))
+            return ForceSplit(empty, empty, empty, empty)
+        return ForceSplit(*(np.concatenate([getattr(p, name) for p in parts])
+                            for name in ('static', 'inertial', 'ld', 'ldd')))
+
+
+def split_forces(model: Model, x: np.ndarray, xd: np.ndarray, xdd: np.ndarray,
+                 f_rigid: np.ndarray, ld: np.ndarray, ldd: np.ndarray) -> ForceSplit:
+    """
+    Return the split of computed samples: task states x, xd, xdd (N, 5) and their results.
+
+    ``f_rigid``, ``ld``, ``ldd`` (N, 5) are the batch's ``DynamicsResult`` fields (reused);
+    one more batch of inverse dynamics, on the model without gravity and load, gives the
+    inertial part. Gravity and load enter the virtual-work balance linearly and apart
+    from the motion (docs/model.md §5), so f_rigid - inertial is exactly the static part.
+    """
+    moving = replace(model, gravity=(0.0, 0.0, 0.0))
+    inertial = inverse_dynamics_batch(moving, x, xd, xdd).f_rigid
+    ldd = np.asarray(ldd, dtype=np.float64)
+    reflected = np.asarray(model.reflected_mass)
+    return ForceSplit(static=np.asarray(f_rigid) - inertial,
+                      inertial=inertial + reflected * ldd,
+                      ld=np.asarray(ld, dtype=np.float64), ldd=ldd)
+
+
+def scaled_forces(model: Model, split: ForceSplit, w: Scale) -> np.ndarray:
+    """Return the (N, 5) forces of the samples slowed by s = 1/w (module docstring)."""
+    f = split.static + split.inertial * (w * w)
+    if model.has_drive_terms:
+        f = (f + np.asarray(model.viscous) * split.ld * w
+             + np.asarray(model.coulomb) * np.tanh(split.ld * (w / model.coulomb_velocity)))
+    return f
+
+
+def scaled_utilisation(model: Model, split: ForceSplit, w: Scale) -> Utilisation:
+    """Return the samples' utilisation when slowed by s = 1/w (w a number or (N, 1))."""
+    return utilisation(model.limits, scaled_forces(model, split, w), split.ld * w,
+                       split.ldd * (w * w))
+
+
+def scaled_ratio(model: Model, split: ForceSplit, w: Scale) -> np.ndarray:
+    """Return each sample's largest per-sample utilisation (N,) when slowed by s = 1/w."""
+    return scaled_utilisation(model, split, w).worst
+
+
+def scaled_rms_ratio(model: Model, stamps_ns: np.ndarray, split: ForceSplit,
+                     w: float) -> float:
+    """Return the largest RMS force / rating when slowed by s = 1/w (0: no RMS limit)."""
+    limits = model.limits
+    if not limits.limited(Quantity.RMS_FORCE) or len(stamps_ns) == 0:
+        return 0.0
+    bound = limits.bound(Quantity.RMS_FORCE)
+    if w == 0.0:  # infinitely slow: a window of W > 0 shrinks to one sample
+        f = split.static
+        rms = (np.abs(f).max(axis=0) if limits.rms_window > 0.0
+               else peak_rms(0.0, stamps_ns, f))
+    else:
+        rms = peak_rms(limits.rms_window * w, stamps_ns, scaled_forces(model, split, w))
+    return float(np.max(rms / bound))
+
+
+@dataclass(frozen=True)
+class TimeScale:
+    """
+    The time-scaling factor of a trajectory (docs/limits.md §3).
+
+    ``factor`` s: slowed by s or more (x(t) -> x(t/s)) every limit is inside; s < 1 is
+    headroom (the trajectory may run 1/s times faster). ``quantity``, ``leg`` and
+    ``index`` (the sample; None for the RMS) say which limit sets it. When the static
+    part alone (gravity, load) exceeds a limit no factor exists: ``exists`` is False,
+    ``factor`` inf and quantity/leg/index name where. ``below_grid``: every limit stays
+    inside even at the grid's fastest s (the factor is at most ``GRID[-1]``).
+    """
+
+    factor: float
+    quantity: Optional[Quantity] = None
+    leg: Optional[int] = None
+    index: Optional[int] = None
+    below_grid: bool = False
+
+    @property
+    def exists(self) -> bool:
+        """Return True when some slowing brings every limit inside."""
+        return bool(np.isfinite(self.factor))
+
+    @property
+    def headroom(self) -> bool:
+        """Return True when the trajectory is inside with room to spare (s < 1)."""
+        return self.factor < 1.0
+
+    def text(self) -> str:
+        """Return the factor in words."""
+        where = '' if self.quantity is None else f' (set by {self.quantity.label}' + (
+            '' if self.leg is None else f', leg {self.leg}') + ')'
+        if not self.exists:
+            return ('none: gravity and the external load alone exceed a limit, no slowing '
+                    f'brings it inside{where}')
+        if self.below_grid:
+            return (f's <= {self.factor:.9g}: inside even {1.0 / self.factor:.6g} times '
+                    'faster')
+        if self.factor < 1.0:
+            return (f's = {self.factor:.9g}: inside with headroom, may run '
+                    f'{1.0 / self.factor:.6g} times faster{where}')
+        return f's = {self.factor:.9g}: slow the trajectory by this factor{where}'
+
+
+def time_scale(model: Model, stamps_ns: np.ndarray, split: ForceSplit) -> TimeScale:
+    """
+    Return the smallest s from which every slower run of the samples is inside.
+
+    ``stamps_ns`` (N,) ascending, ``split`` of the same samples (``split_forces``); the
+    limits are ``model.limits``. Per-sample limits and the RMS rating are searched apart
+    (module docstring) and the larger factor wins.
+    """
+    limits: DriveLimits = model.limits
+    static = _static_violation(model, stamps_ns, split)
+    if static is not None:
+        return static
+    if not limits.active or len(stamps_ns) == 0:
+        return TimeScale(float(GRID[-1]), below_grid=True)
+    w_sample, index = _sample_bound(model, split)
+    w_rms = _bisect_rms(model, stamps_ns, split)
+    w = min(w_sample, w_rms)
+    if not np.isfinite(w) or w <= 0.0:
+        return TimeScale(float(GRID[-1]), below_grid=True)
+    factor = 1.0 / w
+    if w_rms < w_sample:
+        leg = int(np.argmax(peak_rms(limits.rms_window * w_rms, stamps_ns,
+                                     scaled_forces(model, split, w_rms))
+                            / limits.bound(Quantity.RMS_FORCE))) + 1
+        return TimeScale(factor, Quantity.RMS_FORCE, leg)
+    quantity, leg = _which(model, split.select(np.array([index])), w)
+    return TimeScale(factor, quantity, leg, index)
+
+
+def _static_violation(model: Model, stamps_ns: np.ndarray,
+                      split: ForceSplit) -> Optional[TimeScale]:
+    """Return the no-factor answer when the static part alone exceeds a limit, else None."""
+    limits = model.limits
+    over = np.abs(split.static) / limits.bound(Quantity.PEAK_FORCE)
+    if over.size and over.max() > 1.0:
+        i, leg = np.unravel_index(int(np.argmax(over)), over.shape)
+        return TimeScale(np.inf, Quantity.PEAK_FORCE, int(leg) + 1, int(i))
+    if scaled_rms_ratio(model, stamps_ns, split, 0.0) > 1.0:
+        ratio = np.abs(split.static).max(axis=0) / limits.bound(Quantity.RMS_FORCE)
+        return TimeScale(np.inf, Quantity.RMS_FORCE, int(np.argmax(ratio)) + 1)
+    return None
+
+
+def _sample_bound(model: Model, split: ForceSplit) -> Tuple[float, int]:
+    """
+    Return the smallest w at which some sample first exceeds, and that sample.
+
+    For each sample the grid is walked from slow to fast (w up from 0); its first
+    exceeding w is bracketed by the last inside one and bisected. inf when none exceeds.
+    """
+    n = split.static.shape[0]
+    lo = np.zeros(n)                 # inside at these w (w = 0: checked static)
+    hi = np.full(n, np.inf)          # first exceeding w found
+    open_ = np.arange(n)
+    for s in GRID:
+        if open_.size == 0:
+            break
+        w = 1.0 / float(s)
+        over = scaled_ratio(model, split.select(open_), w) > 1.0
+        hi[open_[over]] = w
+        lo[open_[~over]] = w
+        open_ = open_[~over]
+    found = np.flatnonzero(np.isfinite(hi))
+    if found.size == 0:
+        return np.inf, -1
+    a, b, part = lo[found], hi[found], split.select(found)
+    for _ in range(BISECTIONS):
+        mid = 0.5 * (a + b)
+        over = scaled_ratio(model, part, mid[:, None]) > 1.0
+        a, b = np.where(over, a, mid), np.where(over, mid, b)
+    k = int(np.argmin(a))
+    return float(a[k]), int(found[k])
+
+
+def _bisect_rms(model: Model, stamps_ns: np.ndarray, split: ForceSplit) -> float:
+    """Return the smallest w at which the RMS rating first exceeds (inf: never)."""
+    if not model.limits.limited(Quantity.RMS_FORCE):
+        return np.inf
+    lo = 0.0
+    for s in GRID:
+        w = 1.0 / float(s)
+        if scaled_rms_ratio(model, stamps_ns, split, w) > 1.0:
+            hi = w
+            break
+        lo = w
+    else:
+        return np.inf
+    for _ in range(BISECTIONS):
+        mid = 0.5 * (lo + hi)
+        if scaled_rms_ratio(model, stamps_ns, split, mid) > 1.0:
+            hi = mid
+        else:
+            lo = mid
+    return lo
+
+
+def _which(model: Model, one: ForceSplit, w: float) -> Tuple[Quantity, int]:
+    """Return the quantity and leg (1-based) nearest their limit in one sample at w."""
+    ratios = scaled_utilisation(model, one, w).stacked()[0]
+    q, leg = np.unravel_index(int(np.argmax(ratios)), ratios.shape)
+    return SAMPLE_QUANTITIES[int(q)], int(leg) + 1
+
+
+def slowed(motion: Motion, factor: float) -> Motion:
+    """Return ``motion`` slowed by ``factor`` s: x(t/s), xd(t/s) / s, xdd(t/s) / s^2."""
+    if not (factor > 0.0 and np.isfinite(factor)):
+        raise ValueError(f'time-scaling factor must be a finite number > 0, got {factor!r}')
+
+    def run(t: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+        x, xd, xdd = motion(np.asarray(t, dtype=np.float64) / factor)
+        return x, xd / factor, xdd / (factor * factor)
+    return run
