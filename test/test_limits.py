@@ -214,7 +214,7 @@ def _check_factor(model, motion, t, load, tight: bool = True) -> float:
     return s
 
 
-@pytest.mark.parametrize('quantity', [q for q in Quantity])
+@pytest.mark.parametrize('quantity', list(Quantity))
 @pytest.mark.parametrize('case', ['a', 'b'])
 def test_paper_circle_just_below_and_just_above_its_peaks(quantity, case) -> None:
     load = LOAD_CASES[case]
