@@ -52,8 +52,8 @@ Motion = Callable[[np.ndarray], Tuple[np.ndarray, np.ndarray, np.ndarray]]
 
 #: The grid of s searched, from slow to fast: 10^3 down to 10^-3, 32 points a decade.
 GRID = np.logspace(3.0, -3.0, 6 * 32 + 1)
-#: Bisection steps after the grid: the grid step / 2^40, far below any tolerance.
-BISECTIONS = 40
+#: Bisection steps after the grid: the grid step (7.5 %) / 2^32, below 2e-11 relative.
+BISECTIONS = 32
 
 
 @dataclass(frozen=True)
@@ -233,21 +233,25 @@ def _sample_bound(model: Model, split: ForceSplit) -> Tuple[float, int]:
     """
     Return the smallest w at which some sample first exceeds, and that sample.
 
-    For each sample the grid is walked from slow to fast (w up from 0); its first
-    exceeding w is bracketed by the last inside one and bisected. inf when none exceeds.
+    For each sample the grid is walked from slow to fast (w up), from where
+    ``_safe_bound`` proves it inside; its first exceeding w is bracketed by the last
+    inside one and bisected. inf when none exceeds.
     """
     n = split.static.shape[0]
-    lo = np.zeros(n)                 # inside at these w (w = 0: checked static)
+    lo = _safe_bound(model, split)   # inside for every w up to these
     hi = np.full(n, np.inf)          # first exceeding w found
-    open_ = np.arange(n)
+    open_ = np.flatnonzero(np.isfinite(lo))
     for s in GRID:
-        if open_.size == 0:
-            break
         w = 1.0 / float(s)
-        over = scaled_ratio(model, split.select(open_), w) > 1.0
-        hi[open_[over]] = w
-        lo[open_[~over]] = w
-        open_ = open_[~over]
+        walk = open_[lo[open_] < w]
+        if walk.size == 0:
+            if open_.size == 0 or lo[open_].min() > 1.0 / float(GRID[-1]):
+                break
+            continue
+        over = scaled_ratio(model, split.select(walk), w) > 1.0
+        hi[walk[over]] = w
+        lo[walk[~over]] = w
+        open_ = np.setdiff1d(open_, walk[over], assume_unique=True)
     found = np.flatnonzero(np.isfinite(hi))
     if found.size == 0:
         return np.inf, -1
@@ -260,13 +264,64 @@ def _sample_bound(model: Model, split: ForceSplit) -> Tuple[float, int]:
     return float(a[k]), int(found[k])
 
 
+def _safe_bound(model: Model, split: ForceSplit) -> np.ndarray:
+    """
+    Return per sample a w up to which every per-sample limit is provably inside (N,).
+
+    From majorants increasing in w: |f(w)| <= A + B w + D w^2 with A = |f_static| +
+    c_c, B = c_v |l̇|, D = |f_inertial|; speed |l̇| w, acceleration |l̈| w^2 and power
+    (A + B w + D w^2) |l̇| w. Each is solved for its limit in closed form (the power
+    conservatively, ``_cubic_bound``); inf where nothing is limited.
+    """
+    limits = model.limits
+    a = np.abs(split.static) + np.asarray(model.coulomb)
+    b = np.asarray(model.viscous) * np.abs(split.ld)
+    d = np.abs(split.inertial)
+    speed, accel = np.abs(split.ld), np.abs(split.ldd)
+    with np.errstate(divide='ignore', invalid='ignore'):
+        room = limits.bound(Quantity.PEAK_FORCE) - a
+        root = np.sqrt(b * b + 4.0 * d * room)
+        w_force = np.where(room <= 0.0, 0.0, np.where(
+            d > 0.0, (root - b) / (2.0 * d), np.where(b > 0.0, room / b, np.inf)))
+        w_force = np.where(np.isnan(w_force), np.inf, w_force)  # inf room, no motion
+        w_speed = limits.bound(Quantity.SPEED) / speed
+        w_accel = np.sqrt(limits.bound(Quantity.ACCELERATION) / accel)
+        w_power = _cubic_bound(a, b, d, speed, limits.bound(Quantity.POWER))
+    bounds = np.stack([w_force, w_speed, w_accel, w_power])
+    return np.nan_to_num(bounds, nan=np.inf).min(axis=(0, 2))
+
+
+def _cubic_bound(a: np.ndarray, b: np.ndarray, d: np.ndarray, speed: np.ndarray,
+                 power: np.ndarray) -> np.ndarray:
+    """
+    Return a w with (a w + b w^2 + d w^3) speed <= power (inf: never exceeded).
+
+    Each of the three terms kept at or below a third of power / speed: safe, closed form.
+    """
+    with np.errstate(divide='ignore', invalid='ignore', over='ignore'):
+        q = power / (3.0 * speed)
+        return np.minimum(np.minimum(q / a, np.sqrt(q / b)), np.cbrt(q / d))
+
+
 def _bisect_rms(model: Model, stamps_ns: np.ndarray, split: ForceSplit) -> float:
-    """Return the smallest w at which the RMS rating first exceeds (inf: never)."""
-    if not model.limits.limited(Quantity.RMS_FORCE):
+    """
+    Return the smallest w at which the RMS rating first exceeds (inf: never).
+
+    An RMS is a mean of f^2, so while every sample's |f| stays within the RMS limit the
+    RMS does too: the per-sample search with f_peak = f_rms gives that w cheaply, and the
+    whole-series evaluations start there.
+    """
+    limits = model.limits
+    if not limits.limited(Quantity.RMS_FORCE):
         return np.inf
-    lo = 0.0
+    peak_only = replace(model, limits=DriveLimits(peak_force=limits.rms_force))
+    lo, _ = _sample_bound(peak_only, split)
+    if not np.isfinite(lo):
+        return np.inf
     for s in GRID:
         w = 1.0 / float(s)
+        if w <= lo:
+            continue
         if scaled_rms_ratio(model, stamps_ns, split, w) > 1.0:
             hi = w
             break
