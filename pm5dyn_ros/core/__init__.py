@@ -17,8 +17,10 @@ The dynamics core: model, kinematics, inverse and forward dynamics (no ROS).
 Build a ``Model`` once (``default_model``, ``model_from_yaml``, ``model_from_parameters``),
 then call the algorithms on it: ``inverse_dynamics`` for one sample,
 ``inverse_dynamics_batch`` for N; ``forward_kinematics`` (leg lengths to pose),
-``forward_dynamics`` (forces to accelerations) and the mass matrices. The numbers come
-from the compiled kernel when it is built (``kernel.backend()``), else numpy.
+``forward_dynamics`` (forces to accelerations) and the mass matrices; the drives'
+limits (``DriveLimits``, ``utilisation``, ``LimitMonitor``; ``timescale.time_scale``).
+The numbers come from the compiled kernel when it is built (``kernel.backend()``), else
+numpy.
 """
 
 from pm5dyn_ros.core.build import (
@@ -37,16 +39,20 @@ from pm5dyn_ros.core.forward import (
     ForwardDynamicsResult, ForwardKinematicsResult, kinetic_energy, mass_matrix,
     potential_energy, solve_terms, task_mass_matrix,
 )
+from pm5dyn_ros.core.limit_monitor import LimitMonitor
+from pm5dyn_ros.core.limits import DriveLimits, LimitStatus, Quantity, utilisation
 from pm5dyn_ros.core.model import Body, Model
 from pm5dyn_ros.core.parameters import MODEL_PARAMETERS, ParameterSpec
 
 __all__ = [
-    'actuator_mass_matrix', 'Body', 'ConstraintError', 'default_model', 'dynamics_terms',
-    'DynamicsResult', 'DynamicsTerms', 'FKStatus', 'forward_dynamics', 'forward_dynamics_batch',
-    'forward_kinematics', 'forward_kinematics_batch', 'ForwardDynamicsResult',
-    'ForwardKinematicsResult', 'InvalidInputError', 'inverse_dynamics', 'inverse_dynamics_batch',
-    'kinetic_energy', 'mass_matrix', 'Model', 'MODEL_PARAMETERS', 'ModelError',
-    'model_from_parameters', 'model_from_yaml', 'model_parameters', 'ParameterError',
-    'ParameterSpec', 'Pm5dynError', 'potential_energy', 'SampleError', 'SingularityError',
-    'solve_terms', 'Status', 'StrokeLimitError', 'task_mass_matrix', 'WrenchFrame',
+    'actuator_mass_matrix', 'Body', 'ConstraintError', 'default_model', 'DriveLimits',
+    'dynamics_terms', 'DynamicsResult', 'DynamicsTerms', 'FKStatus', 'forward_dynamics',
+    'forward_dynamics_batch', 'forward_kinematics', 'forward_kinematics_batch',
+    'ForwardDynamicsResult', 'ForwardKinematicsResult', 'InvalidInputError',
+    'inverse_dynamics', 'inverse_dynamics_batch', 'kinetic_energy', 'LimitMonitor',
+    'LimitStatus', 'mass_matrix', 'Model', 'model_from_parameters', 'model_from_yaml',
+    'MODEL_PARAMETERS', 'model_parameters', 'ModelError', 'ParameterError', 'ParameterSpec',
+    'Pm5dynError', 'potential_energy', 'Quantity', 'SampleError', 'SingularityError',
+    'solve_terms', 'Status', 'StrokeLimitError', 'task_mass_matrix', 'utilisation',
+    'WrenchFrame',
 ]
