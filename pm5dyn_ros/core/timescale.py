@@ -233,32 +233,33 @@ def _sample_bound(model: Model, split: ForceSplit) -> Tuple[float, int]:
     """
     Return the smallest w at which some sample first exceeds, and that sample.
 
-    For each sample the grid is walked from slow to fast (w up), from where
-    ``_safe_bound`` proves it inside; its first exceeding w is bracketed by the last
-    inside one and bisected. inf when none exceeds.
+    The grid is walked from slow to fast (w up), each sample from where ``_safe_bound``
+    proves it inside, up to the first grid step where any sample exceeds: a sample still
+    inside there cannot exceed first. Those samples' brackets (last inside w, first
+    exceeding w) are bisected, dropping each that can no longer hold the smallest.
+    inf when none exceeds.
     """
-    n = split.static.shape[0]
     lo = _safe_bound(model, split)   # inside for every w up to these
-    hi = np.full(n, np.inf)          # first exceeding w found
     open_ = np.flatnonzero(np.isfinite(lo))
+    found = np.zeros(0, dtype=np.int64)
+    hi = np.inf
     for s in GRID:
         w = 1.0 / float(s)
         walk = open_[lo[open_] < w]
-        if walk.size == 0:
-            if open_.size == 0 or lo[open_].min() > 1.0 / float(GRID[-1]):
+        if walk.size:
+            over = scaled_ratio(model, split.select(walk), w) > 1.0
+            if over.any():
+                found, hi = walk[over], w
                 break
-            continue
-        over = scaled_ratio(model, split.select(walk), w) > 1.0
-        hi[walk[over]] = w
-        lo[walk[~over]] = w
-        open_ = np.setdiff1d(open_, walk[over], assume_unique=True)
-    found = np.flatnonzero(np.isfinite(hi))
+            lo[walk] = w
     if found.size == 0:
         return np.inf, -1
-    a, b, part = lo[found], hi[found], split.select(found)
+    a, b = lo[found], np.full(found.size, hi)
     for _ in range(BISECTIONS):
+        keep = a < b.min()           # a sample inside beyond the best crossing: not it
+        found, a, b = found[keep], a[keep], b[keep]
         mid = 0.5 * (a + b)
-        over = scaled_ratio(model, part, mid[:, None]) > 1.0
+        over = scaled_ratio(model, split.select(found), mid[:, None]) > 1.0
         a, b = np.where(over, a, mid), np.where(over, mid, b)
     k = int(np.argmin(a))
     return float(a[k]), int(found[k])
@@ -328,12 +329,33 @@ def _bisect_rms(model: Model, stamps_ns: np.ndarray, split: ForceSplit) -> float
         lo = w
     else:
         return np.inf
-    for _ in range(BISECTIONS):
-        mid = 0.5 * (lo + hi)
-        if scaled_rms_ratio(model, stamps_ns, split, mid) > 1.0:
-            hi = mid
+    return _illinois(lambda w: scaled_rms_ratio(model, stamps_ns, split, w) - 1.0, lo, hi)
+
+
+def _illinois(excess: Callable[[float], float], lo: float, hi: float) -> float:
+    """
+    Return the largest w found with excess(w) <= 0, from a bracket excess(lo) <= 0 < excess(hi).
+
+    Regula falsi with the Illinois step (each evaluation is a pass over the whole series),
+    keeping the bracket, to a relative width of 1e-10.
+    """
+    e_lo, e_hi = excess(lo), excess(hi)
+    side = 0
+    for _ in range(4 * BISECTIONS):
+        if hi - lo <= 1e-10 * hi:
+            break
+        mid = (lo * e_hi - hi * e_lo) / (e_hi - e_lo) if e_hi != e_lo else 0.5 * (lo + hi)
+        if not lo < mid < hi:
+            mid = 0.5 * (lo + hi)
+        e_mid = excess(mid)
+        if e_mid > 0.0:
+            hi, e_hi = mid, e_mid
+            e_lo = e_lo * 0.5 if side == -1 else e_lo
+            side = -1
         else:
-            lo = mid
+            lo, e_lo = mid, e_mid
+            e_hi = e_hi * 0.5 if side == 1 else e_hi
+            side = 1
     return lo
 
 
