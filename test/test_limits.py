@@ -262,7 +262,7 @@ def test_gravity_alone_over_the_limit_has_no_factor() -> None:
 
 @pytest.mark.parametrize('seed', range(4))
 def test_random_machines_and_trajectories(seed) -> None:
-    rng = np.random.default_rng(100 + seed)
+    rng = np.random.default_rng(300 + seed)
     model = random_machine(rng, drive=bool(seed % 2))
     traj = random_multisine(rng, 2.0, int(rng.integers(3, 7)), model)
     t = np.arange(2001) / 1000.0
