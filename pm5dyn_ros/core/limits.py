@@ -30,8 +30,7 @@ import enum
 from typing import List, Optional, Tuple
 
 import numpy as np
-
-NUM_LEGS = 5
+from pm5dyn_ros.core.parameters import NUM_LEGS
 
 
 class LimitStatus(enum.IntFlag):

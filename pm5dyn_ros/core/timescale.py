@@ -125,20 +125,25 @@ def scaled_ratio(model: Model, split: ForceSplit, w: Scale) -> np.ndarray:
     return scaled_utilisation(model, split, w).worst
 
 
-def scaled_rms_ratio(model: Model, stamps_ns: np.ndarray, split: ForceSplit,
-                     w: float) -> float:
-    """Return the largest RMS force / rating when slowed by s = 1/w (0: no RMS limit)."""
+def scaled_rms_ratios(model: Model, stamps_ns: np.ndarray, split: ForceSplit,
+                      w: float) -> np.ndarray:
+    """Return the (5,) RMS rating / limit when slowed by s = 1/w (0: no RMS limit)."""
     limits = model.limits
     if not limits.limited(Quantity.RMS_FORCE) or len(stamps_ns) == 0:
-        return 0.0
-    bound = limits.bound(Quantity.RMS_FORCE)
+        return np.zeros(NUM_LEGS)
     if w == 0.0:  # infinitely slow: a window of W > 0 shrinks to one sample
         f = split.static
         rms = (np.abs(f).max(axis=0) if limits.rms_window > 0.0
                else peak_rms(0.0, stamps_ns, f))
     else:
         rms = peak_rms(limits.rms_window * w, stamps_ns, scaled_forces(model, split, w))
-    return float(np.max(rms / bound))
+    return rms / limits.bound(Quantity.RMS_FORCE)
+
+
+def scaled_rms_ratio(model: Model, stamps_ns: np.ndarray, split: ForceSplit,
+                     w: float) -> float:
+    """Return the largest RMS force / rating when slowed by s = 1/w (0: no RMS limit)."""
+    return float(np.max(scaled_rms_ratios(model, stamps_ns, split, w)))
 
 
 @dataclass(frozen=True)
@@ -207,9 +212,7 @@ def time_scale(model: Model, stamps_ns: np.ndarray, split: ForceSplit) -> TimeSc
         return TimeScale(float(GRID[-1]), below_grid=True)
     factor = 1.0 / w
     if w_rms < w_sample:
-        leg = int(np.argmax(peak_rms(limits.rms_window * w_rms, stamps_ns,
-                                     scaled_forces(model, split, w_rms))
-                            / limits.bound(Quantity.RMS_FORCE))) + 1
+        leg = int(np.argmax(scaled_rms_ratios(model, stamps_ns, split, w_rms))) + 1
         return TimeScale(factor, Quantity.RMS_FORCE, leg)
     quantity, leg = _which(model, split.select(np.array([index])), w)
     return TimeScale(factor, quantity, leg, index)
@@ -223,8 +226,8 @@ def _static_violation(model: Model, stamps_ns: np.ndarray,
     if over.size and over.max() > 1.0:
         i, leg = np.unravel_index(int(np.argmax(over)), over.shape)
         return TimeScale(np.inf, Quantity.PEAK_FORCE, int(leg) + 1, int(i))
-    if scaled_rms_ratio(model, stamps_ns, split, 0.0) > 1.0:
-        ratio = np.abs(split.static).max(axis=0) / limits.bound(Quantity.RMS_FORCE)
+    ratio = scaled_rms_ratios(model, stamps_ns, split, 0.0)
+    if ratio.max() > 1.0:
         return TimeScale(np.inf, Quantity.RMS_FORCE, int(np.argmax(ratio)) + 1)
     return None
 

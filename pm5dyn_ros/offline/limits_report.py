@@ -55,8 +55,12 @@ class LimitEvent:
         """Return the event in one line, the time relative to ``origin_ns``."""
         pose = ', '.join(f'{v + 0.0:.6g}' for v in self.x)  # + 0.0: no '-0'
         what = '; '.join(v.text() for v in self.violations)
-        return (f't = {(self.stamp_ns - origin_ns) * 1e-9:.6f} s (stamp '
-                f'{self.stamp_ns * 1e-9:.9f} s), pose (X, Y, Z, alpha, beta) = ({pose}): {what}')
+        return f'{when(self.stamp_ns, origin_ns)}, pose (X, Y, Z, alpha, beta) = ({pose}): {what}'
+
+
+def when(stamp_ns: int, origin_ns: int) -> str:
+    """Return 't = 1.234000 s (stamp 2.234000000 s)': relative to ``origin_ns``, absolute."""
+    return f't = {(stamp_ns - origin_ns) * 1e-9:.6f} s (stamp {stamp_ns * 1e-9:.9f} s)'
 
 
 class LimitsReport:
@@ -190,6 +194,9 @@ class LimitsReport:
                 rows.append((f'  {name}', event.text(origin)))
         if self.samples:
             rows.append(('  time-scaling factor', self.scale.text()))
+            if self.scale.index is not None:
+                stamp = int(np.concatenate(self._stamps)[self.scale.index])
+                rows.append(('    set at', when(stamp, origin)))
         rows.append(('  verdict', 'inside every limit' if self.inside
                      else 'LIMIT EXCEEDED'))
         return rows

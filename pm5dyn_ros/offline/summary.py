@@ -20,7 +20,7 @@ from typing import Dict, List, Optional, Tuple
 
 import numpy as np
 from pm5dyn_ros.core import DynamicsResult, Model
-from pm5dyn_ros.offline.limits_report import LimitsReport
+from pm5dyn_ros.offline.limits_report import LimitsReport, when
 from pm5dyn_ros.offline.rejections import Rejections
 from pm5dyn_ros.pipeline import Counters, REJECTION_REASONS
 
@@ -146,8 +146,7 @@ class ReplaySummary:
 
     def _t(self, extreme: Extreme) -> str:
         assert extreme.stamp_ns is not None and self.first_stamp_ns is not None
-        rel = (extreme.stamp_ns - self.first_stamp_ns) * 1e-9
-        return f't = {rel:.6f} s (stamp {extreme.stamp_ns * 1e-9:.9f} s)'
+        return when(extreme.stamp_ns, self.first_stamp_ns)
 
 
 def _reasons(counts: Dict[str, int]) -> List[Tuple[str, str]]:
