@@ -23,8 +23,6 @@ from pm5dyn_ros.offline.cli.common import ExitCode
 from pm5dyn_ros.paper import circle_trajectory, LOAD_CASES
 import pytest
 
-pytest.importorskip('rosbags')
-
 
 def _params(path: Path, **limits: object) -> Path:
     lines = ['dynamics_node:', '  ros__parameters:', '    model:', '      limits:']
