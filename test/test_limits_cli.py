@@ -112,3 +112,26 @@ def test_trajectory_input_bags_are_judged_too(tmp_path) -> None:
     r = run_module('replay', bag, '--no-bag', '--params', below)
     check(r, ExitCode.LIMITS, 'a drive limit is exceeded')
     assert 'samples judged' in r.stdout and 'speed' in r.stdout
+
+
+def test_the_plot_shades_where_a_limit_is_exceeded(tmp_path) -> None:
+    import matplotlib.image
+    from pm5dyn_ros.core import model_from_parameters
+    from pm5dyn_ros.offline.limits_report import check_trajectory
+    from pm5dyn_ros.offline.plots import plot_forces
+    t = np.arange(3142) / 1000.0
+    x, xd, xdd = circle_trajectory(t)
+    stamps = (t * 1e9).astype(np.int64)
+    res = inverse_dynamics_batch(default_model(), x, xd, xdd)
+    shaded = {}
+    for name, speed in (('inside', 1.0), ('over', 0.1)):
+        model = model_from_parameters({'model.limits.speed': [speed]})
+        report = check_trajectory(model, stamps, x, xd, xdd)
+        assert bool(report.spans) is (name == 'over')
+        plot_forces(tmp_path / f'{name}.png', t, res.f, res.tau_c, name, report)
+        rgb = matplotlib.image.imread(str(tmp_path / f'{name}.png'))[..., :3]
+        pink = (rgb[..., 0] > 0.95) & (np.abs(rgb[..., 1] - 0.8) < 0.05) \
+            & (np.abs(rgb[..., 2] - 0.8) < 0.05)  # red at alpha 0.2 on white
+        shaded[name] = int(pink.sum())
+    # a few hundred antialiased edge pixels of the red f4 curve; the spans fill areas
+    assert shaded['inside'] < 500 and shaded['over'] > 20 * shaded['inside'] + 10_000, shaded
