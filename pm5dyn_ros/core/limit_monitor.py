@@ -97,6 +97,11 @@ class LimitMonitor:
         self._checked = [q for q in SAMPLE_QUANTITIES if limits.limited(q)]
         self._rms = StreamRms(limits.rms_window) if limits.limited(Quantity.RMS_FORCE) else None
 
+    @property
+    def active(self) -> bool:
+        """Return True when some limit is set (otherwise ``sample`` / ``batch`` only count)."""
+        return self._active
+
     def sample(self, stamp_ns: int, f: Sequence[float], ld: Sequence[float],
                ldd: Sequence[float]) -> int:
         """Count the flags of one computed sample, f, l̇, l̈ of 5 numbers; return its bits."""

@@ -33,6 +33,7 @@ from pm5dyn_ros.codec.stamps import NS_PER_S
 from pm5dyn_ros.codec.values import ORIENTATION
 from pm5dyn_ros.core import DynamicsResult, kernel, Model
 from pm5dyn_ros.core.dynamics import solve_motions
+from pm5dyn_ros.core.limit_monitor import LimitMonitor
 from pm5dyn_ros.core.result import MEANINGLESS, package_row, package_rows
 from pm5dyn_ros.pipeline.config import PipelineConfig
 from pm5dyn_ros.pipeline.counters import Counters
@@ -204,16 +205,27 @@ class BatchOutcome:
         return self.computed.x
 
 
+def count_limits(limits: LimitMonitor, counters: Counters, computed: Computed,
+                 times_ns: np.ndarray, published: Sequence[int]) -> None:
+    """Count the ``published`` samples over a drive limit (docs/limits.md §5)."""
+    if limits.active and len(published):
+        rows = computed.rows[np.asarray(published)]
+        bits = limits.batch(np.asarray(times_ns)[np.asarray(published)], rows[:, _F],
+                            rows[:, _LD], rows[:, _LDD])
+        counters.samples_over_limits += int(np.count_nonzero(bits))
+
+
 def compute_batch(model: Model, config: PipelineConfig, counters: Counters,
                   motions: np.ndarray, times_ns: np.ndarray, wrenches: WrenchBatch,
-                  refused: Mapping[int, Rejection], names: Callable[[int], FieldNames]
-                  ) -> BatchOutcome:
+                  refused: Mapping[int, Rejection], names: Callable[[int], FieldNames],
+                  limits: Optional[LimitMonitor] = None) -> BatchOutcome:
     """
     Compute N samples, judge them and count their warnings (not their rejections).
 
     ``refused`` are the samples rejected before computing (their motion rows hold a
     stand-in). One expired-wrench notice per batch and one yaw notice per disagreeing
-    sample are returned, in that order; the counters count every one.
+    sample are returned, in that order; the counters count every one. ``limits`` counts
+    the accepted samples over a drive limit (docs/limits.md §5): a flag, not a rejection.
     """
     computed = compute(model, motions, wrenches)
     verdict = judge(model, config, computed, motions, names, refused)
@@ -244,5 +256,7 @@ def compute_batch(model: Model, config: PipelineConfig, counters: Counters,
         row = computed.rows[last].tolist()
         if not int(row[_STATUS]) & MEANINGLESS:
             counters.note_geometry(row[_MARGIN], row[_COND])
+    if limits is not None:
+        count_limits(limits, counters, computed, times_ns, np.flatnonzero(good))
     return BatchOutcome(times_ns, computed, good,
                         tuple(bad[i] for i in sorted(bad)) if bad else (), tuple(notices))

@@ -57,6 +57,8 @@ class Counters:
     last_rejection_code: str = ''
     rejections_noted: int = 0         # every rejection (samples, points, wrenches, bytes)
     last_warning: str = ''
+    samples_over_limits: int = 0      # computed samples over a drive limit (not rejected)
+    limits: Tuple[Tuple[str, str], ...] = ()  # per limit and leg: count, worst (stats only)
     compute_time_us: Tuple[float, float] = (math.nan, math.nan)     # p50, p99, samples
     trajectory_time_us: Tuple[float, float] = (math.nan, math.nan)  # p50, p99, messages
 

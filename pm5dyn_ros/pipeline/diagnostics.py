@@ -99,6 +99,10 @@ class DiagnosticsReporter:
                 topics = ', '.join(f'{t} {k - before.get(t, 0)}' for t, k in sorted(now.items())
                                    if k != before.get(t, 0))
                 parts.append(f'{n} input messages {label} ({topics})')
+        over = delta('samples_over_limits')
+        if over:
+            level = max(level, WARN)
+            parts.append(f'{over} samples over a drive limit (published; see the limit values)')
         for name, label in _WARN_FIELDS:
             n = delta(name)
             if n:
@@ -116,7 +120,8 @@ def diagnostic_values(stats: Counters) -> Tuple[Tuple[str, str], ...]:
     values: List[Tuple[str, str]] = [
         ('samples_computed', str(stats.computed)),
         ('dynamics_implementation', kernel.backend()),
-        ('fast_lane', 'on' if lane.available() else 'off'),
+        ('fast_lane', 'off (drive limits are set)' if stats.limits
+         else 'on' if lane.available() else 'off'),
         ('samples_dropped_incomplete', str(stats.dropped_incomplete)),
         ('samples_rejected', str(sum(stats.rejected.values()))),
     ]
@@ -147,6 +152,8 @@ def diagnostic_values(stats: Counters) -> Tuple[Tuple[str, str], ...]:
         ('last_rejection', stats.last_rejection),
         ('last_warning', stats.last_warning),
     ]
+    if stats.limits:  # drive limits set: the totals, then per limit and leg
+        values += [('samples_over_limits', str(stats.samples_over_limits))] + list(stats.limits)
     return tuple(values)
 
 

@@ -41,6 +41,7 @@ import numpy as np
 from pm5dyn_ros.codec.stamps import seconds_to_ns
 from pm5dyn_ros.codec.values import StampedValues, TrajectoryRows
 from pm5dyn_ros.core import Model, WrenchFrame
+from pm5dyn_ros.core.limit_monitor import LimitMonitor
 from pm5dyn_ros.pipeline.compute import BatchOutcome, compute_batch, SampleOutcome
 from pm5dyn_ros.pipeline.config import PipelineConfig
 from pm5dyn_ros.pipeline.counters import Counters, TimingWindow
@@ -73,6 +74,7 @@ class DynamicsEngine:
         self._model = model
         self._config = config.validate()
         self._counters = Counters()
+        self._limits = LimitMonitor(model.limits)
         self._times = TimingWindow(config.timing_window)
         self._trajectory_times = TimingWindow(config.timing_window)
         self._sync = StampSynchronizer(seconds_to_ns(config.sync_tolerance),
@@ -116,6 +118,8 @@ class DynamicsEngine:
             self._times = TimingWindow(config.timing_window)
             self._trajectory_times = TimingWindow(config.timing_window)
         self._wrenches.timeout_ns = seconds_to_ns(config.wrench_timeout)
+        if model.limits != self._model.limits:
+            self._limits = LimitMonitor(model.limits)  # its counts are those of its limits
         self._model = model
         self._config = config
 
@@ -129,6 +133,8 @@ class DynamicsEngine:
         snap = self._counters.snapshot()
         snap.compute_time_us = self._times.percentiles_us()
         snap.trajectory_time_us = self._trajectory_times.percentiles_us()
+        if self._limits.active:
+            snap.limits = tuple(self._limits.values())
         return snap
 
     # ------------------------------------------------------------------ inputs
@@ -176,7 +182,7 @@ class DynamicsEngine:
             self.lane_hooks.observe_trajectory(
                 stamp + int(tfs[0]), stamp + int(tfs[1 if n > 1 else 0]), stamp + int(tfs[-1]))
         outcome = compute_trajectory(self._model, self._config, self._counters,
-                                     self._wrenches, trajectory)
+                                     self._wrenches, trajectory, self._limits)
         if outcome.published:
             self.lane_hooks.accepted_points(len(outcome.published), start)
         return outcome
@@ -225,7 +231,7 @@ class DynamicsEngine:
         out = compute_batch(self._model, self._config, self._counters,
                             np.array([_motion(sample)]), np.array([stamp]),
                             WrenchBatch.of([self._wrenches.take(stamp)]), {},
-                            _sample_fields)
+                            _sample_fields, self._limits)
         if out.rejections:
             first = out.rejections[0]
             return SampleOutcome(stamp, out.computed, self._count_rejection(
@@ -263,7 +269,7 @@ class DynamicsEngine:
         motions = np.array(rows, dtype=np.float64).reshape(n, len(STAND_IN_ROW))
         times = np.fromiter((s.stamp_ns for s in samples), dtype=np.int64, count=n)
         out = compute_batch(self._model, self._config, self._counters, motions, times,
-                            WrenchBatch.of(wrenches), refused, _sample_fields)
+                            WrenchBatch.of(wrenches), refused, _sample_fields, self._limits)
         for rejection in out.rejections:
             self._count_rejection(rejection)
         self._counters.computed += int(out.good.sum())

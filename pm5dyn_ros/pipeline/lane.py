@@ -104,8 +104,13 @@ def _piece(name: str, pattern: Pattern) -> Piece:
 
 
 def make_lane(model: Model, config: PipelineConfig, encoder: OutputEncoder) -> Any:
-    """Return the ``_lane.Lane`` of a model, a config and its outputs (None: no lane)."""
-    if _LANE is None or len(encoder.joint_names) != 5:
+    """
+    Return the ``_lane.Lane`` of a model, a config and its outputs (None: no lane).
+
+    None also when drive limits are set: the lane encodes its results in C, and the
+    limits are counted on the results (``compute.count_limits``) on the Python path.
+    """
+    if _LANE is None or len(encoder.joint_names) != 5 or model.limits.active:
         return None
     patterns: Dict[str, Pattern] = encoder.patterns()
     c = kernel.COLUMN

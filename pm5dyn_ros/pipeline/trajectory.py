@@ -32,7 +32,8 @@ from typing import Optional, Tuple
 import numpy as np
 from pm5dyn_ros.codec.values import TrajectoryRows
 from pm5dyn_ros.core import DynamicsResult, Model
-from pm5dyn_ros.pipeline.compute import compute_batch, Computed
+from pm5dyn_ros.core.limit_monitor import LimitMonitor
+from pm5dyn_ros.pipeline.compute import compute_batch, Computed, count_limits
 from pm5dyn_ros.pipeline.config import PipelineConfig
 from pm5dyn_ros.pipeline.counters import Counters
 from pm5dyn_ros.pipeline.rules import (
@@ -80,12 +81,14 @@ class TrajectoryOutcome:
 
 
 def compute_trajectory(model: Model, config: PipelineConfig, counters: Counters,
-                       wrenches: WrenchTracker, rows: TrajectoryRows) -> TrajectoryOutcome:
+                       wrenches: WrenchTracker, rows: TrajectoryRows,
+                       limits: Optional[LimitMonitor] = None) -> TrajectoryOutcome:
     """
     Apply the rules to every point of a decoded desired_trajectory and compute them.
 
     Counts the rejections, the warnings and a message withheld or published in part; the
-    caller counts a published message (``engine.LaneHooks.accepted_points``).
+    caller counts a published message (``engine.LaneHooks.accepted_points``). ``limits``
+    counts the published points over a drive limit (``compute.count_limits``).
     """
     stamp = rows.stamp_ns
     tfs = np.asarray(rows.time_from_start_ns, dtype=np.int64)
@@ -117,5 +120,7 @@ def compute_trajectory(model: Model, config: PipelineConfig, counters: Counters,
         counters.trajectories_partial += 1
     else:
         published = tuple(range(n))
+    if limits is not None:
+        count_limits(limits, counters, out.computed, times, published)
     return TrajectoryOutcome(stamp, tfs, out.computed, out.rejections, out.notices,
                              published, tuple(times.tolist()), x)
