@@ -31,6 +31,7 @@ from pm5dyn_ros.offline.bagio import CorruptBagError, MessageTypeError, MissingT
 from pm5dyn_ros.offline.bagio import NotABagError, OutputExistsError
 from pm5dyn_ros.offline.bagtopics import RemapError
 from pm5dyn_ros.offline.input_bag import TrajectoryError
+from pm5dyn_ros.offline.monitor import MonitorDataError
 from pm5dyn_ros.offline.plots import PlotError
 from pm5dyn_ros.offline.rosbags_api import MissingDependencyError
 from pm5dyn_ros.pipeline import ConfigError, PipelineConfig
@@ -46,7 +47,8 @@ class ExitCode(enum.IntEnum):
     OUTPUT = 5           # output exists (no --force) or cannot be written
     PARAMETERS = 6       # the --params file is unreadable or describes an invalid model
     DEPENDENCY = 7       # a Python package the tool needs (rosbags, cvxpy) is not installed
-    DATA = 8             # identification: NaN, samples the model cannot compute, too few
+    DATA = 8             # identification: NaN, samples the model cannot compute, too few;
+    #                      monitor: no joint state gives an estimate
     NOT_EXCITED = 9      # identification: the data do not excite some base parameters
     FIT = 10             # identification: the consistent fit failed or gives no valid model
     FAULT = 11           # closed loop: a simulated run faulted (diverged); outputs written
@@ -72,6 +74,8 @@ def exit_code(exc: BaseException) -> ExitCode:
         return _IDENTIFICATION[exc.code]
     if isinstance(exc, MissingDependencyError):
         return ExitCode.DEPENDENCY
+    if isinstance(exc, MonitorDataError):
+        return ExitCode.DATA
     if isinstance(exc, CorruptBagError):
         return ExitCode.CORRUPT
     if isinstance(exc, (NotABagError, MissingTopicError, MessageTypeError)):

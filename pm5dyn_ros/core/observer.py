@@ -1,0 +1,403 @@
+# Copyright 2026 pm5dyn_ros contributors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+"""
+The generalized-momentum observer in leg space, from measured joint states (docs/monitor.md).
+
+In leg coordinates the machine obeys f + tau_e = M_l(l) l_ddot + h_l(l, l_dot), with f the
+measured actuator forces, tau_e = J_x^-T T^T w the external load and M_l l_ddot + h_l the
+model's force f_ID. De Luca & Mattone's observer (2005), with momentum p = M_l l_dot,
+
+    r(t) = K [p(t) - p(0) - int_0^t (f + M_l_dot l_dot - h_l - r) ds],
+
+gives r_dot = K (tau_e - r): a first-order low pass of the load with bandwidth K, from
+positions and rates only. Over one sampling interval [t_{k-1}, t_k] (forces held, as a
+drive applies them) the integral is exact to second order with the midpoint state, and
+the update is
+
+    e_k = f_k - f_ID(x_m, x_dot_m, (x_dot_k - x_dot_{k-1}) / dt),
+    r_k = r_{k-1} + (1 - exp(-K dt)) (e_k - r_{k-1}),
+
+x from forward kinematics (``fk_track``), x_dot = J_x^-1 l_dot, x_m, x_dot_m the means of
+the two samples: the backward difference is the observer's p_dot, not a measured
+acceleration, and no acceleration is ever measured. Here r is reported as the per-leg
+force residual f - f_ID (= -tau_e, the force the load adds to each leg). The first sample
+of a segment (after a start, a rejected input or a gap longer than ``max_gap``) only
+gives the state; the next one seeds r = e; samples count as settled ``SETTLE_TIME_CONSTANTS``
+time constants after the seed. ``observe`` runs N samples at once and also one sample
+with the state carried over from the previous call, as the live node does.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+import math
+from typing import Any, Dict, List, Mapping, Optional, Tuple
+
+import numpy as np
+from pm5dyn_ros.core import fk_track, residual as rs
+from pm5dyn_ros.core.dynamics import inverse_dynamics_batch, Status, WrenchFrame
+from pm5dyn_ros.core.errors import ParameterError
+from pm5dyn_ros.core.model import Model
+from pm5dyn_ros.core.parameters import coerce, ParameterSpec, ParameterValue, spec_table
+
+NS_PER_S = 1_000_000_000
+#: Samples settle this many time constants 1/K after the observer's seed.
+SETTLE_TIME_CONSTANTS = 3.0
+
+#: The monitor's parameters (the model's are MODEL_PARAMETERS, read from the same file).
+MONITOR_PARAMETERS: Dict[str, ParameterSpec] = spec_table(
+    ParameterSpec('bandwidth', 50.0, 'Hz', 'observer bandwidth K / (2 pi): the residual is '
+                  'the load through a first-order low pass of this corner (docs/monitor.md)',
+                  low=0.0, low_open=True, high=10000.0),
+    ParameterSpec('tcp', (0.0, 0.0, 0.0), 'm', 'tool centre point in the platform frame '
+                  '{B}: where the estimated force acts'),
+    ParameterSpec('collision_force', 1000.0, 'N', 'an estimated TCP force magnitude above '
+                  'this is a collision onset', low=0.0, low_open=True),
+    ParameterSpec('rearm_fraction', 0.8, '1', 'after an onset, the detector re-arms once '
+                  'the force falls below this fraction of collision_force', low=0.0,
+                  high=1.0, low_open=True),
+    ParameterSpec('max_gap', 0.05, 's', 'a longer interval between accepted joint states '
+                  'restarts the observer (no estimate across it)', low=0.0, low_open=True),
+    ParameterSpec('joint_names', ('leg_1', 'leg_2', 'leg_3', 'leg_4', 'leg_5'), '',
+                  'names of the five actuators in joint_states, legs 1..5', read_only=True),
+    ParameterSpec('base_frame', 'base', '', 'frame_id of the published wrench (the base '
+                  'frame {A})', read_only=True),
+    ParameterSpec('qos_depth', 100, 'messages', 'history depth of the reliable keep-last '
+                  'QoS of joint_states and the outputs', low=1, high=10000, read_only=True),
+    ParameterSpec('diagnostics_period', 1.0, 's', 'period of /diagnostics', low=0.01,
+                  high=3600.0, read_only=True),
+)
+
+#: Why a sample has no estimate (the counted rejection codes; '' = accepted).
+INVALID_INPUT = 'invalid_input'      # NaN/inf in a position, velocity or effort
+STROKE_LIMIT = 'stroke_limit'        # a length outside [stroke_min, stroke_max]
+FK_NO_CONVERGENCE = 'fk_no_convergence'
+SINGULAR = 'singular'                # J_x condition number above the model's limit
+STAMP_ORDER = 'stamp_not_increasing'
+MODEL_INVALID = 'model_invalid'      # the inverse dynamics cannot compute the midpoint
+REJECTION_CODES = (INVALID_INPUT, STROKE_LIMIT, FK_NO_CONVERGENCE, SINGULAR, STAMP_ORDER,
+                   MODEL_INVALID)
+
+
+@dataclass(frozen=True)
+class MonitorConfig:
+    """The observer's and detector's settings (``MONITOR_PARAMETERS``)."""
+
+    bandwidth: float = 50.0
+    tcp: Tuple[float, float, float] = (0.0, 0.0, 0.0)
+    collision_force: float = 1000.0
+    rearm_fraction: float = 0.8
+    max_gap: float = 0.05
+
+    @property
+    def gain(self) -> float:
+        """Return K = 2 pi bandwidth (1/s)."""
+        return 2.0 * math.pi * self.bandwidth
+
+    @property
+    def settle_ns(self) -> int:
+        """Return the settling time after a seed (ns)."""
+        return int(round(SETTLE_TIME_CONSTANTS / self.gain * NS_PER_S))
+
+
+class MonitorParameterError(ParameterError):
+    """A monitor parameter is malformed or breaks its rule."""
+
+
+def monitor_values(overrides: Mapping[str, Any]) -> Dict[str, ParameterValue]:
+    """
+    Return every MONITOR_PARAMETERS value: the checked overrides, else the default.
+
+    Names that are not monitor parameters are ignored (a file also holds the model's).
+    """
+    values = {name: spec.default for name, spec in MONITOR_PARAMETERS.items()}
+    for name, raw in overrides.items():
+        if name in MONITOR_PARAMETERS:
+            values[name] = coerce(MONITOR_PARAMETERS[name], raw, MonitorParameterError)
+    return values
+
+
+def monitor_config(values: Mapping[str, Any]) -> MonitorConfig:
+    """Return the MonitorConfig of (checked) monitor parameter values."""
+    v = monitor_values(values)
+    return MonitorConfig(float(v['bandwidth']), tuple(v['tcp']),  # type: ignore[arg-type]
+                         float(v['collision_force']), float(v['rearm_fraction']),
+                         float(v['max_gap']))
+
+
+@dataclass
+class MonitorState:
+    """What one call leaves for the next: the last accepted sample and the detector."""
+
+    stamp_ns: Optional[int] = None
+    x: Optional[np.ndarray] = None
+    xd: Optional[np.ndarray] = None
+    r: Optional[np.ndarray] = None
+    seed_ns: Optional[int] = None
+    above: bool = False
+
+
+@dataclass(frozen=True)
+class Collision:
+    """A collision onset: stamp, estimated TCP force in {A} (N) and its magnitude."""
+
+    stamp_ns: int
+    force: Tuple[float, float, float]
+    magnitude: float
+
+
+@dataclass(eq=False)
+class MonitorResult:
+    """
+    The monitor's outputs for N samples.
+
+    code (N,): '' or the rejection code; valid (N,): an estimate that has settled;
+    residual, raw (N, 5): filtered r and the unfiltered e (N, NaN without); x (N, 5);
+    tcp_force (N, 3) in {A}, tcp_cond (N,): its condition number; wrench (N, 6): the
+    observable wrench at O_B in {A}; collisions: the onsets; rejections: counts by code.
+    """
+
+    stamps_ns: np.ndarray
+    code: np.ndarray
+    valid: np.ndarray
+    x: np.ndarray
+    raw: np.ndarray
+    residual: np.ndarray
+    tcp_force: np.ndarray
+    tcp_cond: np.ndarray
+    wrench: np.ndarray
+    collisions: List[Collision] = field(default_factory=list)
+    rejections: Dict[str, int] = field(default_factory=dict)
+
+
+def _nan(*shape: int) -> np.ndarray:
+    return np.full(shape, np.nan)
+
+
+def screen(model: Model, lengths: np.ndarray, rates: np.ndarray,
+           forces: np.ndarray) -> np.ndarray:
+    """Return the rejection code of each sample's numbers (N,), before FK ('' = usable)."""
+    code = np.full(lengths.shape[0], '', dtype=object)
+    finite = (np.isfinite(lengths).all(axis=1) & np.isfinite(rates).all(axis=1)
+              & np.isfinite(forces).all(axis=1))
+    with np.errstate(invalid='ignore'):
+        inside = ((lengths >= np.asarray(model.stroke_min))
+                  & (lengths <= np.asarray(model.stroke_max)))
+    code[~inside.all(axis=1)] = STROKE_LIMIT
+    code[~finite] = INVALID_INPUT
+    return code
+
+
+def observe(model: Model, config: MonitorConfig, stamps_ns: np.ndarray,
+            lengths: np.ndarray, rates: np.ndarray, forces: np.ndarray,
+            state: Optional[MonitorState] = None) -> Tuple[MonitorResult, MonitorState]:
+    """
+    Run the observer and the detector on N joint states.
+
+    stamps (N,) ns; the measured leg lengths, rates and forces (N, 5) (JointState
+    position, velocity, effort).
+
+    ``state`` continues from an earlier call (default: a fresh start); the returned state
+    continues this one. Never raises for bad numbers: each is a rejection code.
+    """
+    state = MonitorState() if state is None else state
+    stamps = np.asarray(stamps_ns, dtype=np.int64).reshape(-1)
+    lengths, rates, forces = (np.asarray(a, dtype=np.float64).reshape(-1, 5)
+                              for a in (lengths, rates, forces))
+    n = stamps.shape[0]
+    code = screen(model, lengths, rates, forces)
+    _stamp_order(code, stamps, state.stamp_ns)
+    out = MonitorResult(stamps, code, np.zeros(n, dtype=bool), _nan(n, 5), _nan(n, 5),
+                        _nan(n, 5), _nan(n, 3), _nan(n), _nan(n, 6))
+    use = np.flatnonzero(code == '')
+    guess = state.x
+    if guess is not None and use.size:  # one step ahead of the last pose
+        guess = guess + state.xd * (stamps[use[0]] - state.stamp_ns) * 1e-9
+    poses = _poses(model, code, stamps, lengths, rates, use, guess) if use.size else None
+    if poses is not None:
+        use, x, xd, pk = poses
+        out.x[use] = x
+        e = _raw_residual(model, config, code, stamps, forces, use, x, xd, state)
+        has_e = np.isfinite(e[:, 0])
+        out.raw[use] = e
+        r, seed = _filter(config, stamps[use], e, has_e, state)
+        out.residual[use] = r
+        est = np.flatnonzero(has_e)
+        if est.size:
+            sub = _subset(pk, est, has_e.size)
+            force, cond = rs.tcp_force(sub, config.tcp, r[est])
+            out.tcp_force[use[est]], out.tcp_cond[use[est]] = force, cond
+            out.wrench[use[est]] = rs.observable_wrench(sub, r[est])
+        out.valid[use] = has_e & (stamps[use] - seed >= config.settle_ns)
+        state = MonitorState(int(stamps[use[-1]]), x[-1].copy(), xd[-1].copy(),
+                             r[-1].copy() if has_e[-1] else None,
+                             int(seed[-1]) if has_e[-1] else None, state.above)
+    out.collisions, above = detect(config, stamps, out.tcp_force, out.valid, state.above)
+    state.above = above
+    out.rejections = _counts(code)
+    return out, state
+
+
+_PK_FIELDS = ('l', 'J', 'rot', 'gain', 'e2', 'e3', 'ok')
+
+
+def _subset(pk: rs.PoseKinematics, idx: np.ndarray, n: int) -> rs.PoseKinematics:
+    """Return the kinematics of samples ``idx`` of n (the same object if all)."""
+    if idx.size == n:
+        return pk
+    return rs.PoseKinematics(*(getattr(pk, k)[idx] for k in _PK_FIELDS))
+
+
+def _counts(code: np.ndarray) -> Dict[str, int]:
+    names, counts = np.unique(code[code != ''], return_counts=True)
+    return {str(k): int(c) for k, c in zip(names, counts)}
+
+
+def _stamp_order(code: np.ndarray, stamps: np.ndarray, last: Optional[int]) -> None:
+    """Reject, in place, each usable sample whose stamp is not after every earlier one."""
+    idx = np.flatnonzero(code == '')
+    if idx.size == 0:
+        return
+    seen = np.maximum.accumulate(stamps[idx])
+    before = np.r_[np.iinfo(np.int64).min if last is None else last, seen[:-1]]
+    code[idx[stamps[idx] <= before]] = STAMP_ORDER
+
+
+def _poses(model: Model, code: np.ndarray, stamps: np.ndarray, lengths: np.ndarray,
+           rates: np.ndarray, use: np.ndarray, previous: Optional[np.ndarray]
+           ) -> Optional[Tuple[np.ndarray, np.ndarray, np.ndarray, rs.PoseKinematics]]:
+    """
+    Return (use, x, x_dot, kinematics) of the samples that pass FK (x_dot = J_x^-1 l_dot).
+
+    The others get FK_NO_CONVERGENCE (or SINGULAR: J_x exactly singular) in ``code``;
+    None if none passes. The condition number is judged at the midpoint (``_raw_residual``).
+    """
+    if use.size == 1:
+        x1, pk1, ok1 = fk_track.track_one(model, lengths[use[0]], previous)
+        x = x1[None, :]
+        pk = rs.PoseKinematics(*(np.asarray(getattr(pk1, k))[None, ...] for k in _PK_FIELDS))
+        ok = np.array([ok1])
+    else:
+        x, pk, ok = fk_track.track_batch(model, lengths[use], stamps[use] * 1e-9, rates[use],
+                                         guess=previous)
+    code[use[~ok]] = FK_NO_CONVERGENCE
+    keep = np.flatnonzero(ok)
+    if keep.size == 0:
+        return None
+    pk = _subset(pk, keep, ok.size)
+    try:
+        xd = np.linalg.solve(pk.J, rates[use[keep]][..., None])[..., 0]
+    except np.linalg.LinAlgError:  # an exactly singular J_x: reject those samples
+        regular = np.abs(np.linalg.det(pk.J)) > 0.0
+        code[use[keep[~regular]]] = SINGULAR
+        keep = keep[regular]
+        if keep.size == 0:
+            return None
+        pk = _subset(pk, np.flatnonzero(regular), regular.size)
+        xd = np.linalg.solve(pk.J, rates[use[keep]][..., None])[..., 0]
+    if keep.size < use.size:
+        use, x = use[keep], x[keep]
+    return use, x, xd, pk
+
+
+def _raw_residual(model: Model, config: MonitorConfig, code: np.ndarray,
+                  stamps: np.ndarray, forces: np.ndarray, use: np.ndarray, x: np.ndarray,
+                  xd: np.ndarray, state: MonitorState) -> np.ndarray:
+    """
+    Return e (M, 5) = f - f_ID(midpoint) of the M accepted samples (NaN without one).
+
+    A sample has one when its predecessor (the previous accepted sample, or the last of
+    the previous call) is at most ``max_gap`` before it; a midpoint the inverse dynamics
+    flags is rejected: SINGULAR (J_x's condition number above the model's limit) or
+    MODEL_INVALID (any other flag).
+    """
+    m = use.size
+    t = stamps[use]
+    px, pxd = np.empty((m, 5)), np.empty((m, 5))
+    px[1:], pxd[1:] = x[:-1], xd[:-1]
+    pt = np.empty(m, dtype=np.int64)
+    pt[1:] = t[:-1]
+    if state.stamp_ns is not None:
+        px[0], pxd[0], pt[0] = state.x, state.xd, state.stamp_ns
+    else:
+        pt[0] = t[0] - int(2 * config.max_gap * NS_PER_S) - 1
+    dt = (t - pt) * 1e-9
+    linked = np.flatnonzero(dt <= config.max_gap)
+    e = _nan(m, 5)
+    if linked.size:
+        res = inverse_dynamics_batch(
+            model, 0.5 * (x[linked] + px[linked]), 0.5 * (xd[linked] + pxd[linked]),
+            (xd[linked] - pxd[linked]) / dt[linked, None], frame=WrenchFrame.PLATFORM)
+        status = np.asarray(res.status)
+        good = status == 0
+        e[linked[good]] = forces[use[linked[good]]] - res.f[good]
+        singular = (status & int(Status.SINGULAR)) != 0
+        code[use[linked[~good & ~singular]]] = MODEL_INVALID
+        code[use[linked[~good & singular]]] = SINGULAR
+    return e
+
+
+def _filter(config: MonitorConfig, t: np.ndarray, e: np.ndarray, has_e: np.ndarray,
+            state: MonitorState) -> Tuple[np.ndarray, np.ndarray]:
+    """
+    Return r (M, 5) and the seed stamp of each sample (M,) of the first-order update.
+
+    r_k = c_k r_{k-1} + (1 - c_k) e_k with c_k = exp(-K dt_k), c_k = 0 (a seed) where the
+    predecessor has no r; solved for all k at once by a parallel prefix scan of the
+    affine maps (log2 M passes; products of c in [0, 1), so it is stable).
+    """
+    m = t.size
+    prev_has = np.r_[state.r is not None, has_e[:-1]]
+    dt = np.diff(np.r_[t[0] if state.stamp_ns is None else state.stamp_ns, t]) * 1e-9
+    c = np.where(prev_has & has_e, np.exp(-config.gain * dt), 0.0)
+    d = np.where(has_e[:, None], (1.0 - c)[:, None] * np.nan_to_num(e), 0.0)
+    if prev_has[0] and has_e[0]:
+        d[0] += c[0] * state.r
+    c = np.where(has_e, c, 0.0)[:, None].copy()
+    shift = 1
+    while shift < m:  # Hillis-Steele scan: (c, d)_k <- (c_k c_{k-s}, c_k d_{k-s} + d_k)
+        d[shift:] += c[shift:] * d[:-shift]
+        c[shift:] *= c[:-shift]
+        shift *= 2
+    r = np.where(has_e[:, None], d, np.nan)
+    seeds = np.flatnonzero(has_e & ~prev_has)
+    marker = np.full(m, -1)
+    marker[seeds] = seeds
+    marker = np.maximum.accumulate(marker)
+    first = state.seed_ns if state.seed_ns is not None else np.iinfo(np.int64).max
+    seed = np.where(marker >= 0, t[np.maximum(marker, 0)], first)
+    return r, seed
+
+
+def detect(config: MonitorConfig, stamps: np.ndarray, force: np.ndarray, valid: np.ndarray,
+           above: bool) -> Tuple[List[Collision], bool]:
+    """
+    Return the collision onsets and the final detector state (True: above, not re-armed).
+
+    On valid samples only: |F| > collision_force is an onset when armed; the detector
+    re-arms where |F| < rearm_fraction collision_force; other samples hold the state.
+    """
+    with np.errstate(invalid='ignore'):
+        mag = np.linalg.norm(force, axis=1)
+        high = valid & (mag > config.collision_force)
+        low = valid & (mag < config.rearm_fraction * config.collision_force)
+    decisive = np.flatnonzero(high | low)
+    if decisive.size == 0:
+        return [], above
+    level = high[decisive]
+    before = np.r_[above, level[:-1]]
+    onsets = decisive[level & ~before]
+    events = [Collision(int(stamps[i]), tuple(float(v) for v in force[i]), float(mag[i]))
+              for i in onsets]
+    return events, bool(level[-1])
