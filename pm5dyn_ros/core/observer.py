@@ -31,11 +31,16 @@ the update is
 x from forward kinematics (``fk_track``), x_dot = J_x^-1 l_dot, x_m, x_dot_m the means of
 the two samples: the backward difference is the observer's p_dot, not a measured
 acceleration, and no acceleration is ever measured. Here r is reported as the per-leg
-force residual f - f_ID (= -tau_e, the force the load adds to each leg). The first sample
-of a segment (after a start, a rejected input or a gap longer than ``max_gap``) only
-gives the state; the next one seeds r = e; samples count as settled ``SETTLE_TIME_CONSTANTS``
-time constants after the seed. ``observe`` runs N samples at once and also one sample
-with the state carried over from the previous call, as the live node does.
+force residual f - f_ID (= -tau_e, the force the load adds to each leg). The same update
+runs on the sample's own estimates from e_k (the TCP force and the observable wrench of
+``residual``): filtered in those coordinates, a load constant in {A} has no lag error
+while the machine moves (the leg-space image of a constant force changes with the pose).
+
+The first sample of a segment (at the start, or after a gap longer than ``max_gap``;
+rejected samples count as missing) only gives the state; the next one seeds r = e;
+samples count as settled ``SETTLE_TIME_CONSTANTS`` time constants after the seed.
+``observe`` runs N samples at once and also one sample with the state carried over from
+the previous call, as the live node does.
 """
 
 from __future__ import annotations
@@ -69,6 +74,10 @@ MONITOR_PARAMETERS: Dict[str, ParameterSpec] = spec_table(
                   high=1.0, low_open=True),
     ParameterSpec('max_gap', 0.05, 's', 'a longer interval between accepted joint states '
                   'restarts the observer (no estimate across it)', low=0.0, low_open=True),
+    ParameterSpec('jump_tolerance', 0.001, 'm', 'a sample whose length step from the last '
+                  'accepted one differs from its rates (trapezoid) by more than this on a '
+                  'leg is rejected: a position glitch would read as a huge acceleration',
+                  low=0.0, low_open=True),
     ParameterSpec('joint_names', ('leg_1', 'leg_2', 'leg_3', 'leg_4', 'leg_5'), '',
                   'names of the five actuators in joint_states, legs 1..5', read_only=True),
     ParameterSpec('base_frame', 'base', '', 'frame_id of the published wrench (the base '
@@ -85,9 +94,10 @@ STROKE_LIMIT = 'stroke_limit'        # a length outside [stroke_min, stroke_max]
 FK_NO_CONVERGENCE = 'fk_no_convergence'
 SINGULAR = 'singular'                # J_x condition number above the model's limit
 STAMP_ORDER = 'stamp_not_increasing'
+JUMP = 'inconsistent_motion'         # the length step disagrees with the rates
 MODEL_INVALID = 'model_invalid'      # the inverse dynamics cannot compute the midpoint
-REJECTION_CODES = (INVALID_INPUT, STROKE_LIMIT, FK_NO_CONVERGENCE, SINGULAR, STAMP_ORDER,
-                   MODEL_INVALID)
+REJECTION_CODES = (INVALID_INPUT, STROKE_LIMIT, STAMP_ORDER, JUMP, FK_NO_CONVERGENCE,
+                   SINGULAR, MODEL_INVALID)
 
 
 @dataclass(frozen=True)
@@ -99,6 +109,7 @@ class MonitorConfig:
     collision_force: float = 1000.0
     rearm_fraction: float = 0.8
     max_gap: float = 0.05
+    jump_tolerance: float = 0.001
 
     @property
     def gain(self) -> float:
@@ -133,7 +144,7 @@ def monitor_config(values: Mapping[str, Any]) -> MonitorConfig:
     v = monitor_values(values)
     return MonitorConfig(float(v['bandwidth']), tuple(v['tcp']),  # type: ignore[arg-type]
                          float(v['collision_force']), float(v['rearm_fraction']),
-                         float(v['max_gap']))
+                         float(v['max_gap']), float(v['jump_tolerance']))
 
 
 @dataclass
@@ -141,9 +152,11 @@ class MonitorState:
     """What one call leaves for the next: the last accepted sample and the detector."""
 
     stamp_ns: Optional[int] = None
+    l: Optional[np.ndarray] = None  # noqa: E741 (the leg lengths' name in the docs)
+    ld: Optional[np.ndarray] = None
     x: Optional[np.ndarray] = None
     xd: Optional[np.ndarray] = None
-    r: Optional[np.ndarray] = None
+    r: Optional[np.ndarray] = None  # the filtered columns (_WIDTH) of the last sample
     seed_ns: Optional[int] = None
     above: bool = False
 
@@ -218,6 +231,7 @@ def observe(model: Model, config: MonitorConfig, stamps_ns: np.ndarray,
     n = stamps.shape[0]
     code = screen(model, lengths, rates, forces)
     _stamp_order(code, stamps, state.stamp_ns)
+    _jumps(config, code, stamps, lengths, rates, state)
     out = MonitorResult(stamps, code, np.zeros(n, dtype=bool), _nan(n, 5), _nan(n, 5),
                         _nan(n, 5), _nan(n, 3), _nan(n), _nan(n, 6))
     use = np.flatnonzero(code == '')
@@ -231,16 +245,20 @@ def observe(model: Model, config: MonitorConfig, stamps_ns: np.ndarray,
         e = _raw_residual(model, config, code, stamps, forces, use, x, xd, state)
         has_e = np.isfinite(e[:, 0])
         out.raw[use] = e
-        r, seed = _filter(config, stamps[use], e, has_e, state)
-        out.residual[use] = r
+        # the instantaneous estimates of each sample, filtered in their own coordinates
+        raw = np.full((use.size, _WIDTH), np.nan)
         est = np.flatnonzero(has_e)
         if est.size:
             sub = _subset(pk, est, has_e.size)
-            force, cond = rs.tcp_force(sub, config.tcp, r[est])
-            out.tcp_force[use[est]], out.tcp_cond[use[est]] = force, cond
-            out.wrench[use[est]] = rs.observable_wrench(sub, r[est])
+            raw[est, 0:5] = e[est]
+            raw[est, 5:8], out.tcp_cond[use[est]] = rs.tcp_force(sub, config.tcp, e[est])
+            raw[est, 8:14] = rs.observable_wrench(sub, e[est])
+        r, seed = _filter(config, stamps[use], raw, has_e, state)
+        out.residual[use], out.tcp_force[use], out.wrench[use] = r[:, 0:5], r[:, 5:8], r[:, 8:]
         out.valid[use] = has_e & (stamps[use] - seed >= config.settle_ns)
-        state = MonitorState(int(stamps[use[-1]]), x[-1].copy(), xd[-1].copy(),
+        last = use[-1]
+        state = MonitorState(int(stamps[last]), lengths[last].copy(), rates[last].copy(),
+                             x[-1].copy(), xd[-1].copy(),
                              r[-1].copy() if has_e[-1] else None,
                              int(seed[-1]) if has_e[-1] else None, state.above)
     out.collisions, above = detect(config, stamps, out.tcp_force, out.valid, state.above)
@@ -250,6 +268,8 @@ def observe(model: Model, config: MonitorConfig, stamps_ns: np.ndarray,
 
 
 _PK_FIELDS = ('l', 'J', 'rot', 'gain', 'e2', 'e3', 'ok')
+#: Columns the filter runs on: leg residual (5), TCP force (3), observable wrench (6).
+_WIDTH = 14
 
 
 def _subset(pk: rs.PoseKinematics, idx: np.ndarray, n: int) -> rs.PoseKinematics:
@@ -272,6 +292,37 @@ def _stamp_order(code: np.ndarray, stamps: np.ndarray, last: Optional[int]) -> N
     seen = np.maximum.accumulate(stamps[idx])
     before = np.r_[np.iinfo(np.int64).min if last is None else last, seen[:-1]]
     code[idx[stamps[idx] <= before]] = STAMP_ORDER
+
+
+def _jumps(config: MonitorConfig, code: np.ndarray, stamps: np.ndarray,
+           lengths: np.ndarray, rates: np.ndarray, state: MonitorState) -> None:
+    """
+    Reject, in place, samples whose length step disagrees with their rates (JUMP).
+
+    Against the last accepted sample within ``max_gap``: |l_k - l_j - dt (ld_k + ld_j) / 2|
+    > jump_tolerance on a leg. A rejected sample is no one's predecessor, so the next
+    compares with the one before it (repeated until no sample changes).
+    """
+    while True:
+        idx = np.flatnonzero(code == '')
+        if idx.size == 0:
+            return
+        pl, pld = np.empty((idx.size, 5)), np.empty((idx.size, 5))
+        pt = np.empty(idx.size, dtype=np.int64)
+        pl[1:], pld[1:], pt[1:] = lengths[idx[:-1]], rates[idx[:-1]], stamps[idx[:-1]]
+        if state.stamp_ns is None:
+            pt[0] = np.iinfo(np.int64).min // 2
+            pl[0], pld[0] = lengths[idx[0]], rates[idx[0]]
+        else:
+            pt[0], pl[0], pld[0] = state.stamp_ns, state.l, state.ld
+        dt = (stamps[idx] - pt) * 1e-9
+        step = lengths[idx] - pl - 0.5 * dt[:, None] * (rates[idx] + pld)
+        bad = (np.abs(step).max(axis=1) > config.jump_tolerance) & (dt <= config.max_gap)
+        if not bad.any():
+            return
+        # only where the predecessor itself is fine: its own rejection may free this one
+        first = bad & ~np.r_[False, bad[:-1]]
+        code[idx[first]] = JUMP
 
 
 def _poses(model: Model, code: np.ndarray, stamps: np.ndarray, lengths: np.ndarray,
@@ -351,7 +402,7 @@ def _raw_residual(model: Model, config: MonitorConfig, code: np.ndarray,
 def _filter(config: MonitorConfig, t: np.ndarray, e: np.ndarray, has_e: np.ndarray,
             state: MonitorState) -> Tuple[np.ndarray, np.ndarray]:
     """
-    Return r (M, 5) and the seed stamp of each sample (M,) of the first-order update.
+    Return the filtered (M, W) of raw (M, W) and the seed stamp of each sample (M,).
 
     r_k = c_k r_{k-1} + (1 - c_k) e_k with c_k = exp(-K dt_k), c_k = 0 (a seed) where the
     predecessor has no r; solved for all k at once by a parallel prefix scan of the
