@@ -71,6 +71,7 @@ setup(
             'dynamics_node = pm5dyn_ros.node.dynamics_node:main',
             'pm5dyn-closedloop = pm5dyn_ros.offline.cli.closedloop:entry',
             'pm5dyn-identify = pm5dyn_ros.offline.cli.identify:entry',
+            'pm5dyn-monitor = pm5dyn_ros.offline.cli.monitor:entry',
             'pd_node = pm5dyn_ros.node.pd_node:main',
             'trajectory_publisher = pm5dyn_ros.node.trajectory_publisher:main',
             'twin_node = pm5dyn_ros.node.twin_node:main',

@@ -49,12 +49,12 @@ def test_main_job_command_names_an_existing_entry_point() -> None:
 def test_every_cli_option_is_in_the_readme_tables() -> None:
     """Each option of each command-line tool has a row in the README."""
     import argparse
-    from pm5dyn_ros.offline.cli import closedloop, identify, paper, replay, trajectory
+    from pm5dyn_ros.offline.cli import closedloop, identify, monitor, paper, replay, trajectory
     readme = _read('README.md')
     rows = [line for line in readme.splitlines() if line.startswith('| `')]
     cells = ' '.join(line.split('|')[1] for line in rows)
     missing = []
-    for mod in (paper, trajectory, replay, closedloop, identify):
+    for mod in (paper, trajectory, replay, closedloop, identify, monitor):
         for action in mod.parser()._actions:
             if not isinstance(action, argparse._HelpAction):
                 for opt in action.option_strings:

@@ -137,10 +137,11 @@ def run_monitor(path: Path, out_dir: Path, model: Model, options: MonitorOptions
     rejections = {str(k): int(c) for k, c in zip(names, counts)}
     make_folder(out_dir / 'wrench.csv')
     if not result.valid.any():
+        counted = ', '.join(f'{k}: {v}' for k, v in sorted(rejections.items())) or 'none'
         first = ', '.join(f'{k}: {v}' for k, v in problems.items())
         raise MonitorDataError(
             f'{path}: none of {stamps.size} joint states gives an estimate (rejections '
-            f'{rejections or "none"}{"; " + first if first else ""})')
+            f'{counted}{"; " + first if first else ""})')
     events = collision_events(result)
     outputs = [out_dir / 'wrench.csv', out_dir / 'events.json']
     write_csv(outputs[0], result)

@@ -26,6 +26,7 @@ import sys
 from typing import Any, Callable, List, Optional, Sequence, TextIO
 
 from pm5dyn_ros.core import ModelError, Pm5dynError
+from pm5dyn_ros.core.observer import MonitorParameterError
 from pm5dyn_ros.ident.regressor import IdentificationError, IdentificationErrorCode
 from pm5dyn_ros.offline.bagio import CorruptBagError, MessageTypeError, MissingTopicError
 from pm5dyn_ros.offline.bagio import NotABagError, OutputExistsError
@@ -45,7 +46,8 @@ class ExitCode(enum.IntEnum):
     INPUT = 3            # input is not a bag, lacks a topic, or has a wrong message type
     CORRUPT = 4          # input bag damaged; what was computed before the damage is kept
     OUTPUT = 5           # output exists (no --force) or cannot be written
-    PARAMETERS = 6       # the --params file is unreadable or describes an invalid model
+    PARAMETERS = 6       # the --params file is unreadable, describes an invalid model, or
+    #                      (monitor) holds a bad monitor parameter
     DEPENDENCY = 7       # a Python package the tool needs (rosbags, cvxpy) is not installed
     DATA = 8             # identification: NaN, samples the model cannot compute, too few;
     #                      monitor: no joint state gives an estimate
@@ -82,7 +84,7 @@ def exit_code(exc: BaseException) -> ExitCode:
         return ExitCode.INPUT
     if isinstance(exc, (OutputExistsError, PlotError, OSError)):
         return ExitCode.OUTPUT
-    if isinstance(exc, ModelError):
+    if isinstance(exc, (ModelError, MonitorParameterError)):
         return ExitCode.PARAMETERS
     if isinstance(exc, (RemapError, TrajectoryError)):
         return ExitCode.USAGE

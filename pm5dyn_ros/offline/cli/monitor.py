@@ -21,7 +21,9 @@ import sys
 from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 from pm5dyn_ros.core import default_model, Model, model_from_yaml, ModelError, ParameterError
-from pm5dyn_ros.core.observer import monitor_config, MONITOR_PARAMETERS, MonitorConfig
+from pm5dyn_ros.core.observer import (
+    monitor_config, MONITOR_PARAMETERS, monitor_values, MonitorConfig,
+)
 from pm5dyn_ros.core.parameters import flatten_parameters, ros_parameters_section
 from pm5dyn_ros.offline.bagtopics import BagTopics
 from pm5dyn_ros.offline.cli.common import ExitCode, run
@@ -103,7 +105,13 @@ def _tcp(p: argparse.ArgumentParser, text: str) -> Tuple[float, ...]:
 
 def config_of(p: argparse.ArgumentParser, args: argparse.Namespace,
               file_values: Dict[str, Any]) -> MonitorConfig:
-    """Return the configuration: the file's monitor parameters, then the options."""
+    """
+    Return the configuration: the file's monitor parameters, then the options.
+
+    A bad value in the file raises (exit 6, as a bad model parameter); a bad option
+    value is a usage error (exit 2).
+    """
+    monitor_values(file_values)
     values = dict(file_values)
     for name, option in (('collision_force', args.collision_force),
                          ('bandwidth', args.bandwidth), ('max_gap', args.max_gap),
