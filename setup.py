@@ -75,6 +75,7 @@ setup(
             'pd_node = pm5dyn_ros.node.pd_node:main',
             'trajectory_publisher = pm5dyn_ros.node.trajectory_publisher:main',
             'twin_node = pm5dyn_ros.node.twin_node:main',
+            'monitor_node = pm5dyn_ros.node.monitor_node:main',
         ],
     },
 )

@@ -62,6 +62,9 @@ SETTLE_TIME_CONSTANTS = 3.0
 
 #: The monitor's parameters (the model's are MODEL_PARAMETERS, read from the same file).
 MONITOR_PARAMETERS: Dict[str, ParameterSpec] = spec_table(
+    ParameterSpec('model_file', '', '', 'parameters file of the model to monitor with (its '
+                  'dynamics_node or /** section, e.g. an identified.yaml); empty: the '
+                  'model.* parameters', read_only=True),
     ParameterSpec('bandwidth', 50.0, 'Hz', 'observer bandwidth K / (2 pi): the residual is '
                   'the load through a first-order low pass of this corner (docs/monitor.md)',
                   low=0.0, low_open=True, high=10000.0),
@@ -279,7 +282,17 @@ def _subset(pk: rs.PoseKinematics, idx: np.ndarray, n: int) -> rs.PoseKinematics
     return rs.PoseKinematics(*(getattr(pk, k)[idx] for k in _PK_FIELDS))
 
 
+def _shifted(a: np.ndarray, first: Any) -> np.ndarray:
+    """Return a shifted one place later, ``first`` in front (a[k - 1] at k)."""
+    out = np.empty_like(a)
+    out[0] = first
+    out[1:] = a[:-1]
+    return out
+
+
 def _counts(code: np.ndarray) -> Dict[str, int]:
+    if code.size == 1:
+        return {str(code[0]): 1} if code[0] else {}
     names, counts = np.unique(code[code != ''], return_counts=True)
     return {str(k): int(c) for k, c in zip(names, counts)}
 
@@ -290,7 +303,7 @@ def _stamp_order(code: np.ndarray, stamps: np.ndarray, last: Optional[int]) -> N
     if idx.size == 0:
         return
     seen = np.maximum.accumulate(stamps[idx])
-    before = np.r_[np.iinfo(np.int64).min if last is None else last, seen[:-1]]
+    before = _shifted(seen, np.iinfo(np.int64).min if last is None else last)
     code[idx[stamps[idx] <= before]] = STAMP_ORDER
 
 
@@ -321,7 +334,7 @@ def _jumps(config: MonitorConfig, code: np.ndarray, stamps: np.ndarray,
         if not bad.any():
             return
         # only where the predecessor itself is fine: its own rejection may free this one
-        first = bad & ~np.r_[False, bad[:-1]]
+        first = bad & ~_shifted(bad, False)
         code[idx[first]] = JUMP
 
 
@@ -409,10 +422,10 @@ def _filter(config: MonitorConfig, t: np.ndarray, e: np.ndarray, has_e: np.ndarr
     affine maps (log2 M passes; products of c in [0, 1), so it is stable).
     """
     m = t.size
-    prev_has = np.r_[state.r is not None, has_e[:-1]]
-    dt = np.diff(np.r_[t[0] if state.stamp_ns is None else state.stamp_ns, t]) * 1e-9
+    prev_has = _shifted(has_e, state.r is not None)
+    dt = (t - _shifted(t, t[0] if state.stamp_ns is None else state.stamp_ns)) * 1e-9
     c = np.where(prev_has & has_e, np.exp(-config.gain * dt), 0.0)
-    d = np.where(has_e[:, None], (1.0 - c)[:, None] * np.nan_to_num(e), 0.0)
+    d = np.where(has_e[:, None], (1.0 - c)[:, None] * e, 0.0)
     if prev_has[0] and has_e[0]:
         d[0] += c[0] * state.r
     c = np.where(has_e, c, 0.0)[:, None].copy()
@@ -447,7 +460,7 @@ def detect(config: MonitorConfig, stamps: np.ndarray, force: np.ndarray, valid: 
     if decisive.size == 0:
         return [], above
     level = high[decisive]
-    before = np.r_[above, level[:-1]]
+    before = _shifted(level, above)
     onsets = decisive[level & ~before]
     events = [Collision(int(stamps[i]), tuple(float(v) for v in force[i]), float(mag[i]))
               for i in onsets]

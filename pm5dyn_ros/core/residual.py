@@ -177,7 +177,11 @@ def tcp_force(pk: PoseKinematics, tcp: Sequence[float],
     det = np.einsum('...i,...i->...', s[..., 0, :], adj[..., :, 0])
     with np.errstate(divide='ignore', invalid='ignore'):
         force = np.einsum('...ij,...j->...i', adj, btr) / det[..., None]
-        low, high = _extreme_eigenvalues(s)
+        if s.ndim == 2 or s.shape[0] <= 64:  # few: LAPACK costs less than the closed form
+            eig = np.linalg.eigvalsh(s)
+            low, high = eig[..., 0], eig[..., -1]
+        else:
+            low, high = _extreme_eigenvalues(s)
         cond = np.sqrt(high / low)
     return force, np.where(low > 0.0, cond, np.inf)
 
@@ -191,7 +195,7 @@ def _extreme_eigenvalues(s: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
     with np.errstate(divide='ignore', invalid='ignore'):
         shifted = (s - q[..., None, None] * np.eye(3)) / p[..., None, None]
         half_det = 0.5 * np.linalg.det(shifted)
-    phi = np.arccos(np.clip(np.nan_to_num(half_det), -1.0, 1.0)) / 3.0
+    phi = np.arccos(np.clip(np.where(np.isfinite(half_det), half_det, 0.0), -1.0, 1.0)) / 3.0
     high = np.where(p > 0.0, q + 2.0 * p * np.cos(phi), q)
     low = np.where(p > 0.0, q + 2.0 * p * np.cos(phi + 2.0 * np.pi / 3.0), q)
     return low, high
