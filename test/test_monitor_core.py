@@ -121,7 +121,7 @@ def test_fk_along_a_random_trajectory(seed: int) -> None:
     res = inverse_dynamics_batch(model, x, xd, xdd)
     got, pk, ok = fk_track.track_batch(model, res.l, t, res.ld)
     assert ok.all() and np.abs(got - x).max() < 1e-8
-    assert np.abs(pk.l - res.l).max() <= fk_track.TOLERANCE
+    assert np.abs(pk.l - res.l).max() <= fk_track.FINAL
     lin, _, ok2 = fk_track.track_batch(model, res.l)  # no rates: linear guesses
     assert ok2.all() and np.abs(lin - x).max() < 1e-8
     prev = None
@@ -195,16 +195,16 @@ def test_batch_and_sample_by_sample_agree_with_rejections() -> None:
     for k in range(stamps.size):
         one, state = ob.observe(model, config, stamps[k:k + 1], l[k], ld[k], f[k], state)
         assert one.code[0] == batch.code[k] and one.valid[0] == batch.valid[k]
-        if batch.valid[k]:
-            assert np.allclose(one.tcp_force[0], batch.tcp_force[k], atol=1e-6)
-            assert np.allclose(one.residual[0], batch.residual[k], atol=1e-6)
+        if batch.valid[k]:  # FK's last Newton step from other guesses: 1e-3 N apart
+            assert np.allclose(one.tcp_force[0], batch.tcp_force[k], rtol=0, atol=0.01)
+            assert np.allclose(one.residual[0], batch.residual[k], rtol=0, atol=0.01)
     # and in uneven chunks
     state, parts = None, []
     for a, b in ((0, 3), (3, 150), (150, 151), (151, stamps.size)):
         part, state = ob.observe(model, config, stamps[a:b], l[a:b], ld[a:b], f[a:b], state)
         parts.append(part.tcp_force)
     assert np.allclose(np.concatenate(parts)[batch.valid], batch.tcp_force[batch.valid],
-                       atol=1e-6)
+                       rtol=0, atol=0.01)
 
 
 def test_bad_input_is_counted_and_never_an_alarm() -> None:

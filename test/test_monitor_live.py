@@ -44,12 +44,12 @@ def test_messages_give_the_batch_estimates_and_the_crash() -> None:
                               *(np.r_[a[k][order], 7.0] for a in (data.l, data.ld, data.f)))
         assert out.valid == batch.valid[k]
         if out.valid:
-            assert np.allclose(out.tcp_force, batch.tcp_force[k], atol=1e-6)
+            assert np.allclose(out.tcp_force, batch.tcp_force[k], rtol=0, atol=0.01)
         if out.collision is not None:
             onsets.append(out.collision)
     assert len(onsets) == 1 and len(batch.collisions) == 1
     assert onsets[0].stamp_ns == batch.collisions[0].stamp_ns
-    assert abs(onsets[0].magnitude - batch.collisions[0].magnitude) < 1e-6
+    assert abs(onsets[0].magnitude - batch.collisions[0].magnitude) < 0.01
     crash_ns = data.stamps_ns[0] + int(0.4e9)
     assert 0 <= onsets[0].stamp_ns - crash_ns <= 10_000_000
     level, message, values = mon.diagnostics()
@@ -79,3 +79,28 @@ def test_refusals_are_counted_and_reported() -> None:
     level, message, values = mon.diagnostics()
     assert level == live.WARN and '3 joint states rejected' in message
     assert mon.valid > 150 and not mon.collisions
+
+
+def test_backlogs_give_the_same_estimates() -> None:
+    """Messages taken in uneven groups (a node catching up) give the one-by-one results."""
+    model, data = _crash(0.5, crash=0.35)
+    config = ob.MonitorConfig(tcp=ms.STUDY_TCP)
+    one = live.LiveMonitor(model, config, NAMES)
+    grouped = live.LiveMonitor(model, config, NAMES)
+    messages = [(int(data.stamps_ns[k]), NAMES, data.l[k], data.ld[k], data.f[k])
+                for k in range(data.stamps_ns.size)]
+    singles = [one.joint_state(*m) for m in messages]
+    rng = np.random.default_rng(5)
+    groups, k = [], 0
+    while k < len(messages):
+        size = int(rng.integers(1, 40))
+        groups.extend(grouped.joint_states(messages[k:k + size]))
+        k += size
+    assert [s.valid for s in singles] == [g.valid for g in groups]
+    for s, g in zip(singles, groups):
+        if s.valid:
+            assert np.allclose(s.tcp_force, g.tcp_force, rtol=0, atol=0.01)
+    assert len(one.collisions) == len(grouped.collisions) == 1
+    assert one.collisions[0].stamp_ns == grouped.collisions[0].stamp_ns
+    assert [s.collision is not None for s in singles] == [g.collision is not None
+                                                          for g in groups]

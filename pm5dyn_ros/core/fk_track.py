@@ -40,8 +40,10 @@ from pm5dyn_ros.core.forward import FKStatus, forward_kinematics_batch
 from pm5dyn_ros.core.model import Model
 from pm5dyn_ros.core.residual import pose_kinematics, PoseKinematics
 
-#: Largest leg-length residual max_k |l_k(x) - l*_k| of a converged pose (m).
+#: Largest leg-length residual max_k |l_k(x) - l*_k| of a converged pose (m), and the
+#: residual from which one more Newton step is taken as the last (see ``newton``).
 TOLERANCE = 1e-9
+FINAL = 1e-6
 #: Newton iterations from a guess before the robust FK takes over.
 ITERATIONS = 8
 #: Samples between the robust seeds, and between the Newton seeds, of a batch.
@@ -54,23 +56,28 @@ _FIELDS = [f.name for f in dataclasses.fields(PoseKinematics)]
 def newton(model: Model, target: np.ndarray, x: np.ndarray,
            iterations: int = ITERATIONS) -> Tuple[np.ndarray, PoseKinematics, np.ndarray]:
     """
-    Return (x, kinematics at x, converged) for lengths ``target`` from guesses ``x``.
+    Return (x, kinematics, converged) for lengths ``target`` from guesses ``x``.
 
-    Shapes (5,) or (N, 5); a batch re-evaluates only the samples still iterating. The
-    kinematics are those of the returned x; converged: max_k |l_k - l*_k| <= TOLERANCE.
+    Shapes (5,) or (N, 5); a batch re-evaluates only the samples still iterating.
+    Converged: max_k |l_k - l*_k| <= TOLERANCE, or <= FINAL before a last step (Newton's
+    quadratic convergence leaves ~1e-12 m after it), which is then taken without a new
+    evaluation: the kinematics are those of the last evaluation, within FINAL of x.
     """
     x = np.array(x, dtype=np.float64)
     if x.ndim == 1:
         for i in range(iterations + 1):
             pk = pose_kinematics(model, x.tolist())
             err = pk.l - target
-            ok = bool(np.abs(err).max() <= TOLERANCE and pk.ok)
-            if ok or i == iterations or not np.isfinite(pk.J).all():
-                return x, pk, np.asarray(ok)
+            worst = float(np.abs(err).max())
+            ok = bool(worst <= FINAL and pk.ok)
+            if worst <= TOLERANCE or i == iterations or not np.isfinite(pk.J).all():
+                return x, pk, np.asarray(ok and worst <= TOLERANCE)
             try:
                 x = x - np.linalg.solve(pk.J, err)
             except np.linalg.LinAlgError:
                 return x, pk, np.asarray(False)
+            if ok:
+                return x, pk, np.asarray(True)
     pk = pose_kinematics(model, list(x.T))
     converged = np.zeros(x.shape[0], dtype=bool)
     active = np.arange(x.shape[0])
@@ -78,18 +85,26 @@ def newton(model: Model, target: np.ndarray, x: np.ndarray,
     for i in range(iterations + 1):
         err = sub.l - target[active]
         with np.errstate(invalid='ignore'):
-            done = (np.abs(err).max(axis=1) <= TOLERANCE) & sub.ok
-        converged[active[done]] = True
-        move = ~done & np.isfinite(sub.J).all(axis=(1, 2))
-        if i == iterations or not move.any():
+            worst = np.abs(err).max(axis=1)
+            small = (worst <= FINAL) & sub.ok
+        converged[active[small]] = True
+        move = ~(worst <= TOLERANCE) & np.isfinite(sub.J).all(axis=(1, 2))
+        if i == iterations:
+            converged[active[~(worst <= TOLERANCE)]] = False
             break
-        active, jac, err = active[move], sub.J[move], err[move]
+        if not move.any():
+            break
+        active, jac, err, small = active[move], sub.J[move], err[move], small[move]
         try:
-            x[active] -= np.linalg.solve(jac, err[..., None])[..., 0]
+            step = np.linalg.solve(jac, err[..., None])[..., 0]
         except np.linalg.LinAlgError:
             regular = np.abs(np.linalg.det(jac)) > 0.0
-            active, jac, err = active[regular], jac[regular], err[regular]
-            x[active] -= np.linalg.solve(jac, err[..., None])[..., 0]
+            active, jac, err, small = active[regular], jac[regular], err[regular], small[regular]
+            step = np.linalg.solve(jac, err[..., None])[..., 0]
+        x[active] -= step
+        active = active[~small]  # the last step of the small ones is taken: done
+        if active.size == 0:
+            break
         sub = pose_kinematics(model, list(x[active].T))
         for name in _FIELDS:
             getattr(pk, name)[active] = getattr(sub, name)

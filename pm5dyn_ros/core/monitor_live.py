@@ -14,11 +14,12 @@
 """
 The live monitor without ROS: one joint-state message in, one estimate out.
 
-``LiveMonitor.joint_state`` takes a message's stamp, names and arrays (any joint order,
+``LiveMonitor.joint_states`` takes messages' stamps, names and arrays (any joint order,
 extra joints ignored), refuses one without the five joints (``MISSING_JOINTS``) or with
 a position, velocity or effort count that is not the names' count (``MISSING_FIELDS``),
-runs ``observer.observe`` on it with the state of the previous message, and keeps the
-counters, compute times and collisions that ``diagnostics`` reports (docs/monitor.md §8).
+runs ``observer.observe`` on the others with the state the previous call left, and
+keeps the counters, compute times (per message) and collisions that ``diagnostics``
+reports (docs/monitor.md §8). ``joint_state`` is the same for one message.
 """
 
 from __future__ import annotations
@@ -32,6 +33,8 @@ import numpy as np
 from pm5dyn_ros.core.model import Model
 from pm5dyn_ros.core.observer import Collision, MonitorConfig, MonitorState, NS_PER_S, observe
 
+#: One message: stamp (ns), names, positions, velocities, efforts.
+Message = Tuple[int, Sequence[str], Sequence[float], Sequence[float], Sequence[float]]
 MISSING_JOINTS = 'missing_joints'
 MISSING_FIELDS = 'missing_fields'
 #: Diagnostic levels (diagnostic_msgs/DiagnosticStatus OK, WARN, ERROR).
@@ -74,31 +77,56 @@ class LiveMonitor:
     def joint_state(self, stamp_ns: int, names: Sequence[str], position: Sequence[float],
                     velocity: Sequence[float], effort: Sequence[float]) -> LiveSample:
         """Return the estimate of one message (module docstring)."""
+        return self.joint_states([(stamp_ns, names, position, velocity, effort)])[0]
+
+    def joint_states(self, messages: Sequence[Message]) -> List[LiveSample]:
+        """
+        Return the estimates of messages in arrival order, computed together.
+
+        A backlog (messages that queued while the last ones were computed) costs less
+        per message than one at a time, so a monitor that falls behind catches up.
+        """
         start = time.perf_counter()
-        self.samples += 1
-        names = tuple(names)
-        arrays = [np.asarray(a, dtype=np.float64) for a in (position, velocity, effort)]
-        problem = self._problem(names, arrays)
-        if problem is not None:
-            return self._refuse(stamp_ns, problem)
-        order = self._order
-        out, self.state = observe(self.model, self.config, np.array([stamp_ns]),
-                                  arrays[0][order], arrays[1][order], arrays[2][order],
-                                  self.state)
-        code = str(out.code[0])
-        if code:
-            self.rejections[code] = self.rejections.get(code, 0) + 1
-            self.last_problem = f'stamp {stamp_ns / NS_PER_S:.9f} s: {code}'
-        valid = bool(out.valid[0])
-        if valid:
-            self.valid += 1
-            self.last_cond = float(out.tcp_cond[0])
-        collision = out.collisions[0] if out.collisions else None
-        if collision is not None:
-            self.collisions.append(collision)
-        self.times.append(time.perf_counter() - start)
-        return LiveSample(stamp_ns, code, valid, out.tcp_force[0], float(out.tcp_cond[0]),
-                          out.wrench[0], out.residual[0], collision)
+        n = len(messages)
+        self.samples += n
+        stamps = np.array([m[0] for m in messages], dtype=np.int64)
+        values = np.full((3, n, 5), np.nan)
+        refused: Dict[int, str] = {}
+        for k, (_, names, *arrays) in enumerate(messages):
+            names = tuple(names)
+            arrays = [np.asarray(a, dtype=np.float64) for a in arrays]
+            problem = self._problem(names, arrays)
+            if problem is not None:
+                refused[k] = problem
+                self.rejections[problem] = self.rejections.get(problem, 0) + 1
+                continue
+            for j in range(3):
+                values[j, k] = arrays[j][self._order]
+        keep = np.array([k for k in range(n) if k not in refused], dtype=np.int64)
+        samples: List[LiveSample] = [self._refused(int(stamps[k]), refused[k]) if k in refused
+                                     else None for k in range(n)]  # type: ignore[misc]
+        if keep.size:
+            out, self.state = observe(self.model, self.config, stamps[keep],
+                                      values[0, keep], values[1, keep], values[2, keep],
+                                      self.state)
+            onsets = {c.stamp_ns: c for c in out.collisions}
+            self.collisions.extend(out.collisions)
+            for j, k in enumerate(keep):
+                code = str(out.code[j])
+                if code:
+                    self.rejections[code] = self.rejections.get(code, 0) + 1
+                    self.last_problem = f'stamp {stamps[k] / NS_PER_S:.9f} s: {code}'
+                valid = bool(out.valid[j])
+                if valid:
+                    self.valid += 1
+                    self.last_cond = float(out.tcp_cond[j])
+                samples[k] = LiveSample(int(stamps[k]), code, valid, out.tcp_force[j],
+                                        float(out.tcp_cond[j]), out.wrench[j],
+                                        out.residual[j],
+                                        onsets.get(int(stamps[k])) if valid else None)
+        elapsed = (time.perf_counter() - start) / n
+        self.times.extend([elapsed] * n)
+        return samples
 
     def _problem(self, names: Tuple[str, ...], arrays: List[np.ndarray]) -> Optional[str]:
         if names != self._names:
@@ -115,8 +143,8 @@ class LiveMonitor:
             return MISSING_FIELDS
         return None
 
-    def _refuse(self, stamp_ns: int, code: str) -> LiveSample:
-        self.rejections[code] = self.rejections.get(code, 0) + 1
+    @staticmethod
+    def _refused(stamp_ns: int, code: str) -> LiveSample:
         nan = np.full(3, np.nan)
         return LiveSample(stamp_ns, code, False, nan, float('nan'), np.full(6, np.nan),
                           np.full(5, np.nan), None)

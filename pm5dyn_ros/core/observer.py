@@ -271,6 +271,9 @@ def observe(model: Model, config: MonitorConfig, stamps_ns: np.ndarray,
 
 
 _PK_FIELDS = ('l', 'J', 'rot', 'gain', 'e2', 'e3', 'ok')
+#: Up to this many samples a call solves FK sample by sample (a live backlog), above
+#: it ``fk_track.track_batch``.
+FEW = 32
 #: Columns the filter runs on: leg residual (5), TCP force (3), observable wrench (6).
 _WIDTH = 14
 
@@ -347,11 +350,20 @@ def _poses(model: Model, code: np.ndarray, stamps: np.ndarray, lengths: np.ndarr
     The others get FK_NO_CONVERGENCE (or SINGULAR: J_x exactly singular) in ``code``;
     None if none passes. The condition number is judged at the midpoint (``_raw_residual``).
     """
-    if use.size == 1:
-        x1, pk1, ok1 = fk_track.track_one(model, lengths[use[0]], previous)
-        x = x1[None, :]
-        pk = rs.PoseKinematics(*(np.asarray(getattr(pk1, k))[None, ...] for k in _PK_FIELDS))
-        ok = np.array([ok1])
+    if use.size <= FEW:  # one by one, each from the last (extrapolated): one evaluation
+        poses, kins, oks = [], [], []
+        guess = previous
+        for j, i in enumerate(use):
+            x1, pk1, ok1 = fk_track.track_one(model, lengths[i], guess)
+            poses.append(x1)
+            kins.append(pk1)
+            oks.append(ok1)
+            if ok1:
+                last = [p for p, o in zip(poses[:-1], oks[:-1]) if o][-1:]
+                guess = 2.0 * x1 - last[0] if last else x1
+        x = np.array(poses)
+        pk = rs.PoseKinematics(*(np.array([getattr(k, f) for k in kins]) for f in _PK_FIELDS))
+        ok = np.array(oks)
     else:
         x, pk, ok = fk_track.track_batch(model, lengths[use], stamps[use] * 1e-9, rates[use],
                                          guess=previous)

@@ -152,10 +152,9 @@ def tcp_force_map(pk: PoseKinematics, tcp: Sequence[float]) -> np.ndarray:
     """
     rho = np.einsum('...ij,j->...i', pk.rot, np.asarray(tcp, dtype=np.float64))
     g, a, b = generalized_rows(pk)
-    c = _cross(pk.e3, rho)
-    top = np.eye(3) + g[..., :, None] * c[..., None, :]
-    amat = np.concatenate((top, _cross(a, rho)[..., None, :], _cross(b, rho)[..., None, :]),
-                          axis=-2)
+    c_ab = _cross(np.stack((pk.e3, a, b), axis=-2), rho[..., None, :])  # c, a x rho, b x rho
+    top = np.eye(3) + g[..., :, None] * c_ab[..., 0:1, :]
+    amat = np.concatenate((top, c_ab[..., 1:3, :]), axis=-2)
     return -np.linalg.solve(np.swapaxes(pk.J, -1, -2), amat)
 
 
@@ -167,20 +166,27 @@ def tcp_force(pk: PoseKinematics, tcp: Sequence[float],
     F = (B^T B)^-1 B^T r minimises the per-leg force misfit |r - B F| (the maximum
     likelihood estimate for equal, independent noise on the five legs); cond is the
     2-norm condition number of B, sqrt(lambda_max / lambda_min) of B^T B (inf where B
-    loses rank). The 3x3 inverse and eigenvalues are closed forms (vectorised).
+    loses rank). For many samples the 3x3 inverse and eigenvalues are closed forms
+    (vectorised); for a few, LAPACK's (cheaper than the closed forms' many small calls).
     """
     bmat = tcp_force_map(pk, tcp)
     s = np.einsum('...ki,...kj->...ij', bmat, bmat)
     btr = np.einsum('...ki,...k->...i', bmat, residual)
-    adj = np.stack([_cross(s[..., 1, :], s[..., 2, :]), _cross(s[..., 2, :], s[..., 0, :]),
-                    _cross(s[..., 0, :], s[..., 1, :])], axis=-1)  # adj(S) = cof(S)^T
-    det = np.einsum('...i,...i->...', s[..., 0, :], adj[..., :, 0])
     with np.errstate(divide='ignore', invalid='ignore'):
-        force = np.einsum('...ij,...j->...i', adj, btr) / det[..., None]
-        if s.ndim == 2 or s.shape[0] <= 64:  # few: LAPACK costs less than the closed form
+        if s.ndim == 2 or s.shape[0] <= 64:
             eig = np.linalg.eigvalsh(s)
             low, high = eig[..., 0], eig[..., -1]
+            try:
+                force = np.linalg.solve(s, btr[..., None])[..., 0]
+            except np.linalg.LinAlgError:
+                force = np.full(btr.shape, np.nan)
         else:
+            rows = (s[..., 1, :], s[..., 2, :], s[..., 0, :])
+            adj = _cross(np.stack(rows, axis=-2),
+                         np.stack((s[..., 2, :], s[..., 0, :], s[..., 1, :]), axis=-2))
+            adj = np.swapaxes(adj, -1, -2)  # adj(S) = cof(S)^T, cofactor rows = crosses
+            det = np.einsum('...i,...i->...', s[..., 0, :], adj[..., :, 0])
+            force = np.einsum('...ij,...j->...i', adj, btr) / det[..., None]
             low, high = _extreme_eigenvalues(s)
         cond = np.sqrt(high / low)
     return force, np.where(low > 0.0, cond, np.inf)

@@ -25,6 +25,10 @@ force; reliable, transient local, so a controller that subscribes later still ge
 last one), logged at ERROR; ``/diagnostics`` every ``diagnostics_period``. Stamps are
 the joint state's. The model: the ``model.*`` parameters, or ``model_file``.
 
+Each callback also takes the joint states that queued meanwhile (the executor's own
+``take_message``) and computes them together, where each costs less, so a monitor that
+falls behind catches up instead of dropping.
+
 Run: ``ros2 run pm5dyn_ros monitor_node [--ros-args -p tcp:=[0.0,0.0,-0.2]]``.
 """
 
@@ -35,7 +39,7 @@ from typing import Any, List, Optional
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import WrenchStamped
 from pm5dyn_ros.core import model_from_parameters, model_from_yaml, MODEL_PARAMETERS, ModelError
-from pm5dyn_ros.core.monitor_live import LiveMonitor
+from pm5dyn_ros.core.monitor_live import LiveMonitor, LiveSample, MISSING_FIELDS, MISSING_JOINTS
 from pm5dyn_ros.core.observer import (
     monitor_config, MONITOR_PARAMETERS, MonitorParameterError, NS_PER_S,
 )
@@ -46,6 +50,8 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from sensor_msgs.msg import JointState
 
 THROTTLE_S = 1.0
+#: Most joint states taken together (a backlog after a stall).
+MAX_BACKLOG = 256
 
 
 class MonitorNode(Node):
@@ -72,7 +78,8 @@ class MonitorNode(Node):
         self._residual = self.create_publisher(JointState, 'monitor/residual', qos)
         self._collision = self.create_publisher(WrenchStamped, 'monitor/collision', latched)
         self._diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.create_subscription(JointState, 'joint_states', self._on_joint_state, qos)
+        self._sub = self.create_subscription(JointState, 'joint_states', self._on_joint_state,
+                                             qos)
         self.create_timer(p['diagnostics_period'], self._publish_diagnostics)
         c = self._config
         self.get_logger().info(
@@ -86,16 +93,36 @@ class MonitorNode(Node):
         return self._monitor
 
     def _on_joint_state(self, msg: JointState) -> None:
-        stamp = msg.header.stamp
-        out = self._monitor.joint_state(stamp.sec * NS_PER_S + stamp.nanosec, msg.name,
-                                        msg.position, msg.velocity, msg.effort)
-        if out.code and out.code in ('missing_joints', 'missing_fields'):
+        messages = [msg] + self._backlog()
+        for out in self._monitor.joint_states([
+                (m.header.stamp.sec * NS_PER_S + m.header.stamp.nanosec, m.name, m.position,
+                 m.velocity, m.effort) for m in messages]):
+            self._answer(out)
+
+    def _backlog(self) -> List[JointState]:
+        """Take the joint states already waiting (the executor's own take, rclpy's API)."""
+        taken: List[JointState] = []
+        try:
+            while len(taken) < MAX_BACKLOG:
+                with self._sub.handle:
+                    info = self._sub.handle.take_message(JointState, False)
+                if info is None:
+                    break
+                taken.append(info[0])
+        except (AttributeError, TypeError):  # an rclpy without it: one at a time
+            pass
+        return taken
+
+    def _answer(self, out: LiveSample) -> None:
+        if out.code in (MISSING_JOINTS, MISSING_FIELDS):
             self.get_logger().warning(f'joint state refused: {self._monitor.last_problem}',
                                       throttle_duration_sec=THROTTLE_S)
         if not out.valid:
             return
+        sec, nanosec = divmod(out.stamp_ns, NS_PER_S)
         tcp = WrenchStamped()
-        tcp.header.stamp, tcp.header.frame_id = stamp, self._frame
+        tcp.header.stamp.sec, tcp.header.stamp.nanosec = sec, nanosec
+        tcp.header.frame_id = self._frame
         f = tcp.wrench.force
         f.x, f.y, f.z = out.tcp_force.tolist()
         self._tcp.publish(tcp)
@@ -112,7 +139,7 @@ class MonitorNode(Node):
         if out.collision is not None:
             self._collision.publish(tcp)
             c = out.collision
-            first = 'first ' if len(self._monitor.collisions) == 1 else ''
+            first = 'first ' if c is self._monitor.collisions[0] else ''
             self.get_logger().error(
                 f'{first}collision onset at stamp {c.stamp_ns / NS_PER_S:.9f} s: estimated '
                 f'TCP force {c.magnitude:.1f} N {[round(v, 1) for v in c.force]} (threshold '
