@@ -31,7 +31,8 @@ import time
 
 import numpy as np
 from pm5dyn_ros.core import default_model, kernel
-from pm5dyn_ros.core.observer import MonitorConfig, observe
+from pm5dyn_ros.core.monitor_config import MonitorConfig
+from pm5dyn_ros.core.observer import observe
 from pm5dyn_ros.offline.bagio import BagWriter
 from pm5dyn_ros.offline.monitor import MonitorOptions, read_joint_states, run_monitor
 from pm5dyn_ros.paper import circle_trajectory

@@ -240,3 +240,21 @@ def test_bad_input_is_counted_and_never_an_alarm() -> None:
     loose, _ = ob.observe(model, ob.MonitorConfig(collision_force=800.0, jump_tolerance=1.0),
                           stamps, l, ld, f)
     assert loose.collisions
+
+
+def test_desired_motion_option_recovers_the_load() -> None:
+    """With the commanded motion (followed exactly) the estimate is the low-passed load."""
+    model, t, (x, xd, xdd) = _multisine_states(41, 1.0)
+    rng = np.random.default_rng(9)
+    tcp = rng.uniform(-0.2, 0.2, 3)
+    force = np.tile(rng.normal(0, 400, 3), (t.size, 1))
+    stamps, _, _, f = _perfect(model, t, x, xd, xdd, tcp, force)
+    f = f.copy()
+    f[100, 0] = np.nan
+    keep = np.r_[0:500, 600:t.size]  # a 100 ms gap: reseeded
+    config = ob.MonitorConfig(tcp=tuple(tcp))
+    out, _ = ob.observe_desired(model, config, stamps[keep], x[keep], xd[keep], xdd[keep],
+                                f[keep])
+    assert out.rejections == {ob.INVALID_INPUT: 1}
+    assert not out.valid[500:505].any() and out.valid[520:].all()
+    assert np.abs(out.tcp_force[out.valid] - force[keep][out.valid]).max() < 1e-6 * 400

@@ -31,7 +31,8 @@ from typing import Deque, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 from pm5dyn_ros.core.model import Model
-from pm5dyn_ros.core.observer import Collision, MonitorConfig, MonitorState, NS_PER_S, observe
+from pm5dyn_ros.core.monitor_config import MonitorConfig, NS_PER_S
+from pm5dyn_ros.core.observer import Collision, MonitorState, observe
 
 #: One message: stamp (ns), names, positions, velocities, efforts.
 Message = Tuple[int, Sequence[str], Sequence[float], Sequence[float], Sequence[float]]

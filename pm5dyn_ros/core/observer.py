@@ -46,50 +46,13 @@ the previous call, as the live node does.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-import math
-from typing import Any, Dict, List, Mapping, Optional, Tuple
+from typing import Any, Dict, List, Optional, Tuple
 
 import numpy as np
 from pm5dyn_ros.core import fk_track, residual as rs
 from pm5dyn_ros.core.dynamics import inverse_dynamics_batch, Status, WrenchFrame
-from pm5dyn_ros.core.errors import ParameterError
 from pm5dyn_ros.core.model import Model
-from pm5dyn_ros.core.parameters import coerce, ParameterSpec, ParameterValue, spec_table
-
-NS_PER_S = 1_000_000_000
-#: Samples settle this many time constants 1/K after the observer's seed.
-SETTLE_TIME_CONSTANTS = 3.0
-
-#: The monitor's parameters (the model's are MODEL_PARAMETERS, read from the same file).
-MONITOR_PARAMETERS: Dict[str, ParameterSpec] = spec_table(
-    ParameterSpec('model_file', '', '', 'parameters file of the model to monitor with (its '
-                  'dynamics_node or /** section, e.g. an identified.yaml); empty: the '
-                  'model.* parameters', read_only=True),
-    ParameterSpec('bandwidth', 50.0, 'Hz', 'observer bandwidth K / (2 pi): the residual is '
-                  'the load through a first-order low pass of this corner (docs/monitor.md)',
-                  low=0.0, low_open=True, high=10000.0),
-    ParameterSpec('tcp', (0.0, 0.0, 0.0), 'm', 'tool centre point in the platform frame '
-                  '{B}: where the estimated force acts'),
-    ParameterSpec('collision_force', 1000.0, 'N', 'an estimated TCP force magnitude above '
-                  'this is a collision onset', low=0.0, low_open=True),
-    ParameterSpec('rearm_fraction', 0.8, '1', 'after an onset, the detector re-arms once '
-                  'the force falls below this fraction of collision_force', low=0.0,
-                  high=1.0, low_open=True),
-    ParameterSpec('max_gap', 0.05, 's', 'a longer interval between accepted joint states '
-                  'restarts the observer (no estimate across it)', low=0.0, low_open=True),
-    ParameterSpec('jump_tolerance', 0.001, 'm', 'a sample whose length step from the last '
-                  'accepted one differs from its rates (trapezoid) by more than this on a '
-                  'leg is rejected: a position glitch would read as a huge acceleration',
-                  low=0.0, low_open=True),
-    ParameterSpec('joint_names', ('leg_1', 'leg_2', 'leg_3', 'leg_4', 'leg_5'), '',
-                  'names of the five actuators in joint_states, legs 1..5', read_only=True),
-    ParameterSpec('base_frame', 'base', '', 'frame_id of the published wrench (the base '
-                  'frame {A})', read_only=True),
-    ParameterSpec('qos_depth', 100, 'messages', 'history depth of the reliable keep-last '
-                  'QoS of joint_states and the outputs', low=1, high=10000, read_only=True),
-    ParameterSpec('diagnostics_period', 1.0, 's', 'period of /diagnostics', low=0.01,
-                  high=3600.0, read_only=True),
-)
+from pm5dyn_ros.core.monitor_config import MonitorConfig, NS_PER_S
 
 #: Why a sample has no estimate (the counted rejection codes; '' = accepted).
 INVALID_INPUT = 'invalid_input'      # NaN/inf in a position, velocity or effort
@@ -101,53 +64,6 @@ JUMP = 'inconsistent_motion'         # the length step disagrees with the rates
 MODEL_INVALID = 'model_invalid'      # the inverse dynamics cannot compute the midpoint
 REJECTION_CODES = (INVALID_INPUT, STROKE_LIMIT, STAMP_ORDER, JUMP, FK_NO_CONVERGENCE,
                    SINGULAR, MODEL_INVALID)
-
-
-@dataclass(frozen=True)
-class MonitorConfig:
-    """The observer's and detector's settings (``MONITOR_PARAMETERS``)."""
-
-    bandwidth: float = 50.0
-    tcp: Tuple[float, float, float] = (0.0, 0.0, 0.0)
-    collision_force: float = 1000.0
-    rearm_fraction: float = 0.8
-    max_gap: float = 0.05
-    jump_tolerance: float = 0.001
-
-    @property
-    def gain(self) -> float:
-        """Return K = 2 pi bandwidth (1/s)."""
-        return 2.0 * math.pi * self.bandwidth
-
-    @property
-    def settle_ns(self) -> int:
-        """Return the settling time after a seed (ns)."""
-        return int(round(SETTLE_TIME_CONSTANTS / self.gain * NS_PER_S))
-
-
-class MonitorParameterError(ParameterError):
-    """A monitor parameter is malformed or breaks its rule."""
-
-
-def monitor_values(overrides: Mapping[str, Any]) -> Dict[str, ParameterValue]:
-    """
-    Return every MONITOR_PARAMETERS value: the checked overrides, else the default.
-
-    Names that are not monitor parameters are ignored (a file also holds the model's).
-    """
-    values = {name: spec.default for name, spec in MONITOR_PARAMETERS.items()}
-    for name, raw in overrides.items():
-        if name in MONITOR_PARAMETERS:
-            values[name] = coerce(MONITOR_PARAMETERS[name], raw, MonitorParameterError)
-    return values
-
-
-def monitor_config(values: Mapping[str, Any]) -> MonitorConfig:
-    """Return the MonitorConfig of (checked) monitor parameter values."""
-    v = monitor_values(values)
-    return MonitorConfig(float(v['bandwidth']), tuple(v['tcp']),  # type: ignore[arg-type]
-                         float(v['collision_force']), float(v['rearm_fraction']),
-                         float(v['max_gap']), float(v['jump_tolerance']))
 
 
 @dataclass
@@ -248,17 +164,8 @@ def observe(model: Model, config: MonitorConfig, stamps_ns: np.ndarray,
         e = _raw_residual(model, config, code, stamps, forces, use, x, xd, state)
         has_e = np.isfinite(e[:, 0])
         out.raw[use] = e
-        # the instantaneous estimates of each sample, filtered in their own coordinates
-        raw = np.full((use.size, _WIDTH), np.nan)
-        est = np.flatnonzero(has_e)
-        if est.size:
-            sub = _subset(pk, est, has_e.size)
-            raw[est, 0:5] = e[est]
-            raw[est, 5:8], out.tcp_cond[use[est]] = rs.tcp_force(sub, config.tcp, e[est])
-            raw[est, 8:14] = rs.observable_wrench(sub, e[est])
-        r, seed = _filter(config, stamps[use], raw, has_e, state)
-        out.residual[use], out.tcp_force[use], out.wrench[use] = r[:, 0:5], r[:, 5:8], r[:, 8:]
-        out.valid[use] = has_e & (stamps[use] - seed >= config.settle_ns)
+        r, seed = _estimates(config, out, stamps, use, e, has_e, np.ones_like(has_e), pk,
+                             state)
         last = use[-1]
         state = MonitorState(int(stamps[last]), lengths[last].copy(), rates[last].copy(),
                              x[-1].copy(), xd[-1].copy(),
@@ -268,6 +175,80 @@ def observe(model: Model, config: MonitorConfig, stamps_ns: np.ndarray,
     state.above = above
     out.rejections = _counts(code)
     return out, state
+
+
+def observe_desired(model: Model, config: MonitorConfig, stamps_ns: np.ndarray,
+                    x: np.ndarray, xd: np.ndarray, xdd: np.ndarray, forces: np.ndarray,
+                    state: Optional[MonitorState] = None
+                    ) -> Tuple[MonitorResult, MonitorState]:
+    """
+    Run the same update with the desired motion instead of the measured one.
+
+    e_k = f_k - f_ID(x_k, x_dot_k, x_ddot_k) of the commanded task states (N, 5) and
+    the measured forces (N, 5): no FK, no differencing, but the tracking error's force
+    (the controller's correction) counts as load, and after a crash, when the machine no
+    longer follows the command, so does everything else (docs/monitor.md §5). The
+    filter, estimates and detector are ``observe``'s; a gap above ``max_gap`` reseeds.
+    """
+    state = MonitorState() if state is None else state
+    stamps = np.asarray(stamps_ns, dtype=np.int64).reshape(-1)
+    x, xd, xdd, forces = (np.asarray(a, dtype=np.float64).reshape(-1, 5)
+                          for a in (x, xd, xdd, forces))
+    n = stamps.shape[0]
+    code = np.full(n, '', dtype=object)
+    finite = (np.isfinite(x).all(1) & np.isfinite(xd).all(1) & np.isfinite(xdd).all(1)
+              & np.isfinite(forces).all(1))
+    code[~finite] = INVALID_INPUT
+    _stamp_order(code, stamps, state.stamp_ns)
+    out = MonitorResult(stamps, code, np.zeros(n, dtype=bool), _nan(n, 5), _nan(n, 5),
+                        _nan(n, 5), _nan(n, 3), _nan(n), _nan(n, 6))
+    use = np.flatnonzero(code == '')
+    if use.size:
+        res = inverse_dynamics_batch(model, x[use], xd[use], xdd[use])
+        status = np.asarray(res.status)
+        code[use[(status & int(Status.SINGULAR)) != 0]] = SINGULAR
+        code[use[(status != 0) & ((status & int(Status.SINGULAR)) == 0)]] = MODEL_INVALID
+        good = status == 0
+        use, e = use[good], forces[use[good]] - res.f[good]
+    if use.size:
+        out.x[use] = x[use]
+        pk = rs.pose_kinematics(model, list(x[use].T))
+        t = stamps[use]
+        previous = _shifted(t, t[0] if state.stamp_ns is None else state.stamp_ns)
+        linked = (t - previous) * 1e-9 <= config.max_gap
+        if state.stamp_ns is None:
+            linked[0] = False
+        has_e = np.ones(use.size, dtype=bool)
+        out.raw[use] = e
+        r, seed = _estimates(config, out, stamps, use, e, has_e, linked, pk, state)
+        state = MonitorState(int(t[-1]), None, None, x[use[-1]].copy(), xd[use[-1]].copy(),
+                             r[-1].copy(), int(seed[-1]), state.above)
+    out.collisions, state.above = detect(config, stamps, out.tcp_force, out.valid,
+                                         state.above)
+    out.rejections = _counts(code)
+    return out, state
+
+
+def _estimates(config: MonitorConfig, out: MonitorResult, stamps: np.ndarray,
+               use: np.ndarray, e: np.ndarray, has_e: np.ndarray, linked: np.ndarray,
+               pk: rs.PoseKinematics, state: MonitorState) -> Tuple[np.ndarray, np.ndarray]:
+    """
+    Fill ``out`` for the samples ``use`` from their raw residuals e; return (r, seeds).
+
+    Each sample's instantaneous estimates (e, the TCP force, the observable wrench) are
+    filtered in their own coordinates; ``linked``: the predecessor is within max_gap.
+    """
+    raw = np.full((use.size, _WIDTH), np.nan)
+    est = np.flatnonzero(has_e)
+    if est.size:
+        sub = _subset(pk, est, has_e.size)
+        raw[est, 0:5] = e[est]
+        raw[est, 5:8], out.tcp_cond[use[est]] = rs.tcp_force(sub, config.tcp, e[est])
+        raw[est, 8:14] = rs.observable_wrench(sub, e[est])
+    r, seed = _filter(config, stamps[use], raw, has_e, linked, state)
+    out.residual[use], out.tcp_force[use], out.wrench[use] = r[:, 0:5], r[:, 5:8], r[:, 8:]
+    out.valid[use] = has_e & (stamps[use] - seed >= config.settle_ns)
+    return r, seed
 
 
 _PK_FIELDS = ('l', 'J', 'rot', 'gain', 'e2', 'e3', 'ok')
@@ -425,16 +406,17 @@ def _raw_residual(model: Model, config: MonitorConfig, code: np.ndarray,
 
 
 def _filter(config: MonitorConfig, t: np.ndarray, e: np.ndarray, has_e: np.ndarray,
-            state: MonitorState) -> Tuple[np.ndarray, np.ndarray]:
+            linked: np.ndarray, state: MonitorState) -> Tuple[np.ndarray, np.ndarray]:
     """
     Return the filtered (M, W) of raw (M, W) and the seed stamp of each sample (M,).
 
     r_k = c_k r_{k-1} + (1 - c_k) e_k with c_k = exp(-K dt_k), c_k = 0 (a seed) where the
-    predecessor has no r; solved for all k at once by a parallel prefix scan of the
-    affine maps (log2 M passes; products of c in [0, 1), so it is stable).
+    predecessor has no r or is not ``linked`` (more than max_gap before); solved for all
+    k at once by a parallel prefix scan of the affine maps (log2 M passes; products of c
+    in [0, 1), so it is stable).
     """
     m = t.size
-    prev_has = _shifted(has_e, state.r is not None)
+    prev_has = _shifted(has_e, state.r is not None) & linked
     dt = (t - _shifted(t, t[0] if state.stamp_ns is None else state.stamp_ns)) * 1e-9
     c = np.where(prev_has & has_e, np.exp(-config.gain * dt), 0.0)
     d = np.where(has_e[:, None], (1.0 - c)[:, None] * e, 0.0)

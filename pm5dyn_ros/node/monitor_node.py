@@ -39,10 +39,10 @@ from typing import Any, List, Optional
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import WrenchStamped
 from pm5dyn_ros.core import model_from_parameters, model_from_yaml, MODEL_PARAMETERS, ModelError
-from pm5dyn_ros.core.monitor_live import LiveMonitor, LiveSample, MISSING_FIELDS, MISSING_JOINTS
-from pm5dyn_ros.core.observer import (
+from pm5dyn_ros.core.monitor_config import (
     monitor_config, MONITOR_PARAMETERS, MonitorParameterError, NS_PER_S,
 )
+from pm5dyn_ros.core.monitor_live import LiveMonitor, LiveSample, MISSING_FIELDS, MISSING_JOINTS
 from pm5dyn_ros.node.parameters import accept_integers, declare
 from pm5dyn_ros.node.run import run
 from rclpy.node import Node

@@ -35,9 +35,8 @@ from typing import Callable, Dict, List, Optional, Sequence
 
 import numpy as np
 from pm5dyn_ros.core import Model, Pm5dynError
-from pm5dyn_ros.core.observer import (
-    Collision, MonitorConfig, MonitorResult, MonitorState, NS_PER_S, observe,
-)
+from pm5dyn_ros.core.monitor_config import MonitorConfig, NS_PER_S
+from pm5dyn_ros.core.observer import Collision, MonitorResult, MonitorState, observe
 from pm5dyn_ros.offline.bagio import (
     BagReader, BagWriter, CorruptBagError, make_folder, prepare_bag_output, prepare_output,
 )

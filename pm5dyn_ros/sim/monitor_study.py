@@ -40,7 +40,8 @@ from typing import Dict, Optional, Sequence, Tuple
 import numpy as np
 from pm5dyn_ros.core import inverse_dynamics_batch, Model, WrenchFrame
 from pm5dyn_ros.core.build import model_from_parameters, model_parameters
-from pm5dyn_ros.core.observer import MonitorConfig, MonitorResult, NS_PER_S
+from pm5dyn_ros.core.monitor_config import MonitorConfig, NS_PER_S
+from pm5dyn_ros.core.observer import MonitorResult
 from pm5dyn_ros.core.residual import pose_kinematics
 from pm5dyn_ros.sim.control import default_gains, JointPDController, plan
 from pm5dyn_ros.sim.twin import Twin

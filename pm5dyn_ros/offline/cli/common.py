@@ -26,7 +26,7 @@ import sys
 from typing import Any, Callable, List, Optional, Sequence, TextIO
 
 from pm5dyn_ros.core import ModelError, Pm5dynError
-from pm5dyn_ros.core.observer import MonitorParameterError
+from pm5dyn_ros.core.monitor_config import MonitorParameterError
 from pm5dyn_ros.ident.regressor import IdentificationError, IdentificationErrorCode
 from pm5dyn_ros.offline.bagio import CorruptBagError, MessageTypeError, MissingTopicError
 from pm5dyn_ros.offline.bagio import NotABagError, OutputExistsError

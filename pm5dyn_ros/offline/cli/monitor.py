@@ -21,7 +21,7 @@ import sys
 from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 from pm5dyn_ros.core import default_model, Model, model_from_yaml, ModelError, ParameterError
-from pm5dyn_ros.core.observer import (
+from pm5dyn_ros.core.monitor_config import (
     monitor_config, MONITOR_PARAMETERS, monitor_values, MonitorConfig,
 )
 from pm5dyn_ros.core.parameters import flatten_parameters, ros_parameters_section
