@@ -28,6 +28,7 @@ from pm5dyn_ros.sim import monitor_study as ms
 from ros_processes import ctrl_c, MISSING, requires_installed_package, start
 
 if MISSING is None:  # the ROS imports only where ROS is (the tests skip elsewhere)
+    from diagnostic_msgs.msg import DiagnosticArray
     from geometry_msgs.msg import WrenchStamped
     import rclpy
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -55,9 +56,16 @@ def test_crash_is_flagged_live_and_latched() -> None:
     rclpy.init()
     node = rclpy.create_node('pm5dyn_monitor_probe')
     answers = []
+    sent, received = {}, {}
+
+    def answered(msg) -> None:
+        answers.append(msg)
+        received[(msg.header.stamp.sec, msg.header.stamp.nanosec)] = time.monotonic()
     try:
         pub = node.create_publisher(JointState, 'joint_states', 100)
-        node.create_subscription(WrenchStamped, 'monitor/tcp_wrench', answers.append, 1000)
+        node.create_subscription(WrenchStamped, 'monitor/tcp_wrench', answered, 1000)
+        diags = []
+        node.create_subscription(DiagnosticArray, '/diagnostics', diags.append, 10)
         deadline = time.monotonic() + 20.0
         while pub.get_subscription_count() == 0 or node.count_publishers(
                 'monitor/tcp_wrench') == 0:
@@ -73,6 +81,7 @@ def test_crash_is_flagged_live_and_latched() -> None:
             msg.position, msg.velocity, msg.effort = (data.l[k].tolist(), data.ld[k].tolist(),
                                                       data.f[k].tolist())
             pub.publish(msg)
+            sent[(sec, nsec)] = time.monotonic()
             rclpy.spin_once(node, timeout_sec=0.0)
             while time.monotonic() < start_time + (k + 1) * 1e-3:
                 rclpy.spin_once(node, timeout_sec=0.0002)
@@ -91,8 +100,12 @@ def test_crash_is_flagged_live_and_latched() -> None:
         rclpy.try_shutdown()
         out = ctrl_c(proc)
     assert proc.returncode == 0 and 'Traceback' not in out, out
+    if diags:
+        print({kv.key: kv.value for kv in diags[-1].status[0].values})
+    latency = np.array([received[k] - sent[k] for k in received]) * 1e3
     print(f'{len(answers)} estimates for {t.size} joint states sent at 1 kHz '
-          f'({wanted} expected)')
+          f'({wanted} expected); latency p50 {np.median(latency):.2f} ms, p99 '
+          f'{np.percentile(latency, 99):.2f} ms (the probe in the same process spins too)')
     assert len(answers) == wanted, out
     assert 'first collision onset' in out and '[ERROR]' in out, out
     assert len(late) == 1
