@@ -104,3 +104,19 @@ def test_backlogs_give_the_same_estimates() -> None:
     assert one.collisions[0].stamp_ns == grouped.collisions[0].stamp_ns
     assert [s.collision is not None for s in singles] == [g.collision is not None
                                                           for g in groups]
+
+
+def test_docs_list_every_monitor_parameter() -> None:
+    """docs/monitor.md §8.2 has a row for each MONITOR_PARAMETERS name, with its default."""
+    from pathlib import Path
+    import re
+
+    from pm5dyn_ros.core.monitor_config import MONITOR_PARAMETERS
+    text = (Path(__file__).resolve().parents[1] / 'docs' / 'monitor.md').read_text()
+    rows = {line.split('|')[1].strip().strip('`'): line.split('|')[2]
+            for line in text.splitlines() if line.startswith('| `')}
+    for name, spec in MONITOR_PARAMETERS.items():
+        assert name in rows, name
+        if isinstance(spec.default, (int, float)) and not isinstance(spec.default, bool):
+            first = re.search(r'[-+]?\d+(\.\d*)?', rows[name])
+            assert first and float(first.group(0)) == spec.default, (name, rows[name])
