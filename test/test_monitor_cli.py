@@ -204,3 +204,26 @@ def test_parameters_file_gives_model_and_tcp(case_b: Path, tmp_path: Path) -> No
                      '--tcp', '0,0,0', '--no-bag'), 0)
     b = json.loads((tmp_path / 'b' / 'events.json').read_text())
     assert b['tcp_m'] == [0.0, 0.0, 0.0] and b['median_tcp_cond'] < a['median_tcp_cond']
+
+
+def test_truncated_bag_keeps_what_was_read(tmp_path: Path) -> None:
+    """A recording cut off: exit 4, the outputs hold the joint states before the damage."""
+    n = 12000  # about 3 MB: several MCAP chunks, so whole ones survive the cut
+    stamps, l, ld, f = _circle_states(n)
+    bag = tmp_path / 'cut.bag'
+    from pm5dyn_ros.offline.bagio import BagWriter
+    with BagWriter(bag) as writer:
+        writer.add_topic('/measured_joint_state', JS)
+        for k in range(n):
+            writer.write('/measured_joint_state', int(stamps[k]),
+                         _joint_state(int(stamps[k]), JOINTS, l[k], ld[k], f[k]))
+    mcap = next(bag.glob('*.mcap'))
+    data = mcap.read_bytes()
+    mcap.write_bytes(data[:int(0.7 * len(data))])
+    out = tmp_path / 'out'
+    r = run_module('monitor', bag, '--out', out, '--no-bag')
+    check(r, 4, 'outputs hold what was read')
+    rows = _rows(out / 'wrench.csv')
+    assert 0 < len(rows) < n
+    events = json.loads((out / 'events.json').read_text())
+    assert events['error'] and events['samples'] == len(rows)
