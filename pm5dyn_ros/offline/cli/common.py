@@ -28,12 +28,14 @@ import sys
 from typing import Any, Callable, List, Optional, Sequence, TextIO
 
 from pm5dyn_ros.core import default_model, Model, model_from_yaml, ModelError, Pm5dynError
+from pm5dyn_ros.core.monitor_config import MonitorParameterError
 from pm5dyn_ros.ident.regressor import IdentificationError, IdentificationErrorCode
 from pm5dyn_ros.offline.bagio import CorruptBagError, MessageTypeError, MissingTopicError
 from pm5dyn_ros.offline.bagio import NotABagError, OutputExistsError
 from pm5dyn_ros.offline.bagtopics import RemapError
 from pm5dyn_ros.offline.input_bag import TrajectoryError
 from pm5dyn_ros.offline.limits_report import LimitsReport
+from pm5dyn_ros.offline.monitor import MonitorDataError
 from pm5dyn_ros.offline.plots import PlotError
 from pm5dyn_ros.offline.rosbags_api import MissingDependencyError
 from pm5dyn_ros.pipeline import ConfigError, PipelineConfig
@@ -47,9 +49,11 @@ class ExitCode(enum.IntEnum):
     INPUT = 3            # input is not a bag, lacks a topic, or has a wrong message type
     CORRUPT = 4          # input bag damaged; what was computed before the damage is kept
     OUTPUT = 5           # output exists (no --force) or cannot be written
-    PARAMETERS = 6       # the --params file is unreadable or describes an invalid model
+    PARAMETERS = 6       # the --params file is unreadable, describes an invalid model, or
+    #                      (monitor) holds a bad monitor parameter
     DEPENDENCY = 7       # a Python package the tool needs (rosbags, cvxpy) is not installed
-    DATA = 8             # identification: NaN, samples the model cannot compute, too few
+    DATA = 8             # identification: NaN, samples the model cannot compute, too few;
+    #                      monitor: no joint state gives an estimate
     NOT_EXCITED = 9      # identification: the data do not excite some base parameters
     FIT = 10             # identification: the consistent fit failed or gives no valid model
     FAULT = 11           # closed loop: a simulated run faulted (diverged); outputs written
@@ -76,13 +80,15 @@ def exit_code(exc: BaseException) -> ExitCode:
         return _IDENTIFICATION[exc.code]
     if isinstance(exc, MissingDependencyError):
         return ExitCode.DEPENDENCY
+    if isinstance(exc, MonitorDataError):
+        return ExitCode.DATA
     if isinstance(exc, CorruptBagError):
         return ExitCode.CORRUPT
     if isinstance(exc, (NotABagError, MissingTopicError, MessageTypeError)):
         return ExitCode.INPUT
     if isinstance(exc, (OutputExistsError, PlotError, OSError)):
         return ExitCode.OUTPUT
-    if isinstance(exc, ModelError):
+    if isinstance(exc, (ModelError, MonitorParameterError)):
         return ExitCode.PARAMETERS
     if isinstance(exc, (RemapError, TrajectoryError)):
         return ExitCode.USAGE
