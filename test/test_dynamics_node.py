@@ -149,6 +149,8 @@ def test_descriptors_name_units_and_read_only(ros):
     assert desc.floating_point_range[0].from_value == 0.0
     assert node.describe_parameter('model.geometry.base_joints').read_only
     assert node.describe_parameter('qos_depth').read_only
+    assert '[1 or 5 numbers, N]' in node.describe_parameter('model.limits.peak_force').description
+    assert '[5 numbers, m]' in node.describe_parameter('model.geometry.stroke_min').description
 
 
 def test_desired_trajectory_chunk_and_stream_give_core_forces(ros):

@@ -59,7 +59,8 @@ def descriptor(spec: ParameterSpec, constraints: str = '') -> ParameterDescripto
     array elements, whole-set rules) is checked by ``coerce`` and the model build.
     """
     kind = spec.kind
-    shape = f'{spec.length} numbers, ' if kind == 'double[]' else ''
+    count = f'1 or {spec.length}' if spec.per_leg else str(spec.length)
+    shape = f'{count} numbers, ' if kind == 'double[]' else ''
     unit = f' [{shape}{spec.unit}]' if spec.unit else ''
     rules = '; '.join(r for r in (spec.range_text(), spec.rule) if r)
     kwargs: Dict[str, Any] = {}
