@@ -41,7 +41,7 @@ TYPESTORE = jazzy_typestore()
 TYPES = MessageTypes.from_rosbags(TYPESTORE)
 NS = 1_000_000_000
 LOAD = paper.LOAD_CASES['a']
-TIMES = paper.sample_times(20.0)[::25]  # 126 samples over the whole circle
+TIMES = paper.sample_times(1000.0)[::25]  # 126 samples over the whole circle
 STATES = paper.circle_trajectory(TIMES)
 
 
@@ -84,7 +84,7 @@ def test_flags_are_counted_and_reported_and_every_sample_is_published() -> None:
     peak, leg1 = _peak_leg1()
     limit = 0.999 * peak
     flagged = int((leg1 > limit).sum())
-    assert 0 < flagged < len(TIMES)
+    assert len(TIMES) == 126 and 0 < flagged < len(TIMES)
     plain = BytesProcessor(default_model(), PipelineConfig(wrench_timeout=0.0))
     watched = BytesProcessor(_limited(peak_force=[limit]), PipelineConfig(wrench_timeout=0.0))
     assert not watched.fast
@@ -107,9 +107,9 @@ def test_flags_are_counted_and_reported_and_every_sample_is_published() -> None:
     assert 'samples_over_limits' not in dict(DiagnosticsReporter().report(plain.stats()).values)
 
 
-@pytest.mark.parametrize('chunk', [1, 10])
+@pytest.mark.parametrize('chunk', [1, 10, 50])
 def test_trajectory_points_are_counted_as_the_samples_are(chunk: int) -> None:
-    """desired_trajectory chunks of 1 or 10 points: the same count as three-topic samples."""
+    """Chunks of 1, 10 (one by one) or 50 points (the batch form): the samples' count."""
     peak, leg1 = _peak_leg1()
     limit = 0.999 * peak
     model = _limited(peak_force=[limit])

@@ -50,6 +50,8 @@ _MARGIN = slice(kernel.COLUMN['stroke_margin'], kernel.COLUMN['stroke_margin'] +
 _L, _LD, _LDD, _F = (slice(kernel.COLUMN[name], kernel.COLUMN[name] + 5)
                      for name in ('l', 'ld', 'ldd', 'f'))
 _TAU_C = kernel.COLUMN['tau_c']
+#: Below this many published samples, the limits are counted sample by sample.
+SMALL_BATCH = 16
 _new = tuple.__new__  # a NamedTuple of a tuple, without its __new__'s argument parsing
 
 
@@ -207,12 +209,25 @@ class BatchOutcome:
 
 def count_limits(limits: LimitMonitor, counters: Counters, computed: Computed,
                  times_ns: np.ndarray, published: Sequence[int]) -> None:
-    """Count the ``published`` samples over a drive limit (docs/limits.md §5)."""
-    if limits.active and len(published):
-        rows = computed.rows[np.asarray(published)]
-        bits = limits.batch(np.asarray(times_ns)[np.asarray(published)], rows[:, _F],
-                            rows[:, _LD], rows[:, _LDD])
-        counters.samples_over_limits += int(np.count_nonzero(bits))
+    """
+    Count the ``published`` samples over a drive limit (docs/limits.md §5).
+
+    Fewer than ``SMALL_BATCH`` samples go one by one (``LimitMonitor.sample``, floats:
+    about 12 us each, where ``batch``'s numpy costs about 180 us for one); both share one
+    RMS state and count alike.
+    """
+    if not limits.active or not len(published):
+        return
+    if len(published) < SMALL_BATCH:
+        for i in published:
+            row = computed.rows[i].tolist()
+            counters.samples_over_limits += limits.sample(
+                int(times_ns[i]), row[_F], row[_LD], row[_LDD]) != 0
+        return
+    keep = np.asarray(published)
+    rows = computed.rows[keep]
+    bits = limits.batch(np.asarray(times_ns)[keep], rows[:, _F], rows[:, _LD], rows[:, _LDD])
+    counters.samples_over_limits += int(np.count_nonzero(bits))
 
 
 def compute_batch(model: Model, config: PipelineConfig, counters: Counters,
