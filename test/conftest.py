@@ -14,11 +14,14 @@
 """Shared fixtures: the default model, the independent reference, random valid states."""
 
 import importlib
+import importlib.util
 import os
-from typing import Iterator, Tuple
+from pathlib import Path
+from typing import Iterator, Optional, Tuple
 
 import numpy as np
 from pm5dyn_ros.core import default_model, kernel, Model
+from pm5dyn_ros.offline.rosbags_api import MissingDependencyError
 import pytest
 import reference_dynamics
 
@@ -27,30 +30,82 @@ CONFIG = os.path.join(HERE, '..', 'config', 'pm5dyn.yaml')
 
 State = Tuple[np.ndarray, np.ndarray, np.ndarray]
 
-#: Test dependencies that test modules import at their top (requirements-test.txt). Without
-#: one, pytest would stop at the first import error having collected nothing; this says
-#: what to install instead. Optional ones (pinocchio, mcap, ROS) skip the tests they serve.
+#: Test dependencies that test modules import at their top (requirements-test.txt). A
+#: module that cannot be imported without one is collected as one skipped test naming it
+#: (``pytest_pycollect_makemodule``), and every other module still runs: under ROS's
+#: system Python without the README's venv, ``colcon test`` runs what it can and says what
+#: to install. Optional ones (pinocchio, mcap, ROS) skip inside their modules.
 REQUIRED = ('hypothesis', 'rosbags', 'scipy')
+INSTALL = ('python3 -m pip install -r requirements-test.txt (under ROS, in the venv the '
+           'README describes)')
 
 
-def missing_requirements() -> Tuple[str, ...]:
-    """Return the REQUIRED modules that cannot be imported."""
-    missing = []
-    for name in REQUIRED:
-        try:
-            importlib.import_module(name)
-        except ImportError:
-            missing.append(name)
-    return tuple(missing)
+def missing_dependency(module: str) -> str:
+    """
+    Import the test module ``module``; return the REQUIRED package it lacks, or ''.
+
+    Only a missing REQUIRED package (or rosbags as the package itself reports it) is an
+    answer: any other import error propagates, so a broken module still fails.
+    """
+    try:
+        importlib.import_module(module)
+    except ModuleNotFoundError as exc:
+        root = (exc.name or '').split('.')[0]
+        if root not in REQUIRED:
+            raise
+        return root
+    except MissingDependencyError:
+        return 'rosbags'
+    return ''
 
 
-def pytest_configure(config: pytest.Config) -> None:
-    """Stop with one line naming the missing test dependencies, before any collection."""
-    missing = missing_requirements()
-    if missing:
-        raise pytest.UsageError(
-            f'the tests need {", ".join(missing)}: python3 -m pip install -r '
-            'requirements-test.txt (under ROS, in the venv the README describes)')
+def requires(*packages: str) -> pytest.MarkDecorator:
+    """Mark tests that need ``packages`` at run time (a tool's bags, the consistent fit)."""
+    missing = [name for name in packages if importlib.util.find_spec(name) is None]
+    return pytest.mark.skipif(bool(missing), reason=f'needs {", ".join(missing)}: {INSTALL}')
+
+
+class MissingDependencyItem(pytest.Item):
+    """The one test of a module that needs a missing package: skipped, naming it."""
+
+    def __init__(self, *, package: str, **kwargs) -> None:
+        """Stand for a module that needs ``package``."""
+        super().__init__(**kwargs)
+        self.package = package
+
+    def runtest(self) -> None:
+        """Skip, saying what to install."""
+        pytest.skip(f'{self.path.name} needs {self.package}: {INSTALL}')
+
+    def reportinfo(self) -> Tuple[str, int, str]:
+        """Name the module."""
+        return str(self.path), 0, self.name
+
+
+class MissingDependencyModule(pytest.File):
+    """A test module not imported because a REQUIRED package is missing."""
+
+    def __init__(self, *, package: str, **kwargs) -> None:
+        """Collect a module that needs ``package``."""
+        super().__init__(**kwargs)
+        self.package = package
+
+    def collect(self) -> Iterator[pytest.Item]:
+        """Yield the one skipped stand-in."""
+        yield MissingDependencyItem.from_parent(self, name=f'needs_{self.package}',
+                                                package=self.package)
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_pycollect_makemodule(module_path: Path, parent: pytest.Collector
+                                ) -> Optional[pytest.File]:
+    """Collect a test module that lacks a REQUIRED package as one skip (``REQUIRED``)."""
+    if module_path.parent != Path(HERE) or module_path.name == 'conftest.py':
+        return None
+    package = missing_dependency(module_path.stem)
+    if not package:
+        return None  # imported: pytest (or launch_testing) collects it as usual
+    return MissingDependencyModule.from_parent(parent, path=module_path, package=package)
 
 
 @pytest.fixture(scope='session')

@@ -15,6 +15,7 @@
 
 from pathlib import Path
 
+from conftest import requires
 import numpy as np
 from offline_helpers import run_module
 from pm5dyn_ros.codec.stamps import stamp_to_ns
@@ -22,6 +23,8 @@ from pm5dyn_ros.core import default_model, inverse_dynamics_batch, WrenchFrame
 from pm5dyn_ros.offline.bagio import BagReader
 from pm5dyn_ros.paper import circle_trajectory, LOAD_CASES, sample_times
 import pytest
+
+pytestmark = requires('rosbags')  # the tools read and write bags
 
 
 RATE = 200.0

@@ -18,10 +18,13 @@ from pathlib import Path
 import subprocess
 import sys
 
+from conftest import requires
 from offline_helpers import check, run_module
 from pm5dyn_ros.offline.bagio import BagWriter, Storage
 from pm5dyn_ros.offline.cli.common import ExitCode
 import pytest
+
+pytestmark = requires('rosbags')  # the tools read and write bags
 
 
 @pytest.fixture(scope='module')

@@ -24,7 +24,7 @@ the predictions on the paper's circle against fresh noisy measurements.
 import json
 from typing import Dict, Tuple
 
-from conftest import random_valid_states
+from conftest import random_valid_states, requires
 import numpy as np
 from pm5dyn_ros.core import (
     default_model, inverse_dynamics, inverse_dynamics_batch, Model, model_from_parameters,
@@ -236,6 +236,7 @@ def test_every_base_parameter_within_three_sigma(model: Model, true_model: Model
     assert summary['residual_rms'] == pytest.approx(list(result.residual_rms))
 
 
+@requires('cvxpy')  # the consistent fit
 def test_consistent_model_is_valid_and_predicts_a_new_trajectory(
         model: Model, true_model: Model, synthetic: tuple) -> None:
     """The consistent estimate is a valid model predicting the circle to the noise level."""
@@ -268,6 +269,7 @@ def test_wls_standard_vector_keeps_the_unseen_parameters_at_cad(synthetic: tuple
     assert np.array_equal(pi[dep], result.standard_cad[dep])
 
 
+@requires('cvxpy')  # the consistent fit
 def test_written_parameters_file_loads_back(tmp_path, model: Model, synthetic: tuple) -> None:
     """The YAML file is a complete ROS 2 parameters file that model_from_yaml loads equal."""
     result, _ = synthetic

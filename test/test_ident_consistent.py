@@ -21,6 +21,7 @@ and one identification whose "measured" forces come from the independent Newton-
 reference (test/reference_dynamics.py), not from the kernel the regressor is built from.
 """
 
+from conftest import requires
 from ident_cases import random_machine, random_multisine, run_case, validation_states
 import numpy as np
 from pm5dyn_ros.core import (
@@ -66,6 +67,7 @@ def test_pseudo_inertias_are_positive_exactly_for_valid_bodies() -> None:
     assert min_eigenvalue(v, _values(cad)) < 0.0 < min_eigenvalue(_values(cad), _values(cad))
 
 
+@requires('cvxpy')  # the consistent fit
 def test_consistent_estimate_equals_a_consistent_wls_estimate(model: Model) -> None:
     """
     Where the WLS standard vector is consistent, the fit returns it unchanged.
@@ -94,6 +96,7 @@ def test_consistent_estimate_equals_a_consistent_wls_estimate(model: Model) -> N
     assert c.inactive == pytest.approx(dict(zip(c.inactive, inactive_values(model))))
 
 
+@requires('cvxpy')  # the consistent fit
 @pytest.mark.parametrize('seed, kind, expected', [
     (101, 'multisine', 'converged'), (104, 'circle+slow', 'converged'),
     (103, 'excitation', 'converged'), (102, 'circle+slow', 'ill_conditioned')])
@@ -120,6 +123,7 @@ def test_sweep_cases_converge_and_predict_within_half_the_noise(
     assert out.cad_rms > 2.0 * out.validation_rms
 
 
+@requires('cvxpy')  # the consistent fit
 def test_the_issue_recording_converges(model: Model) -> None:
     """
     Issue 19's case: every parameter 10-30 % off, a random 30 s multi-sine at 100 Hz.
@@ -141,6 +145,7 @@ def test_the_issue_recording_converges(model: Model) -> None:
     assert np.sqrt(np.mean(err ** 2)) < 2.5
 
 
+@requires('cvxpy')  # the consistent fit
 def test_cad_not_strictly_consistent_is_a_named_failure(model: Model) -> None:
     """A CAD model on the consistency boundary cannot anchor the fit: WLS stays."""
     params = dict(model_parameters(model))
@@ -159,6 +164,7 @@ def test_cad_not_strictly_consistent_is_a_named_failure(model: Model) -> None:
         identified_parameters(result, flat)
 
 
+@requires('cvxpy')  # the consistent fit
 def test_identification_from_newton_euler_forces(model: Model, tmp_path) -> None:
     """
     The "measured" forces come from the independent Newton-Euler reference.

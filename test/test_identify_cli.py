@@ -28,6 +28,7 @@ import subprocess
 import sys
 from typing import Tuple
 
+from conftest import requires
 import numpy as np
 from offline_helpers import check, ROOT, run_module
 from pm5dyn_ros.codec import builders
@@ -49,6 +50,8 @@ from pm5dyn_ros.sim.closedloop import simulate_run
 from pm5dyn_ros.sim.control import default_gains, JointPDController, plan
 from pm5dyn_ros.sim.machine import NO_WRENCH
 import pytest
+
+pytestmark = requires('rosbags')  # the tools read and write bags
 
 NOISE = 5.0  # N per leg
 NAMES = [f'leg_{k}' for k in range(1, 6)]

@@ -16,12 +16,15 @@
 from pathlib import Path
 import re
 
+from conftest import requires
 import numpy as np
 from offline_helpers import check, run_module
 from pm5dyn_ros.core import default_model, inverse_dynamics_batch
 from pm5dyn_ros.offline.cli.common import ExitCode
 from pm5dyn_ros.paper import circle_trajectory, LOAD_CASES
 import pytest
+
+pytestmark = requires('rosbags')  # the tools read and write bags
 
 
 def _params(path: Path, **limits: object) -> Path:

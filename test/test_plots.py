@@ -17,11 +17,14 @@ import csv
 from pathlib import Path
 import struct
 
+from conftest import requires
 import numpy as np
 from offline_helpers import run_module
 from pm5dyn_ros.offline.csvout import COLUMNS
 from pm5dyn_ros.offline.plots import DPI, FIGSIZE, SeriesRecorder
 import pytest
+
+pytestmark = requires('rosbags')  # the tools read and write bags
 
 
 RATE = 100

@@ -18,13 +18,14 @@ Under launch_testing's pytest plugin (``colcon test``) a skip raised while a mod
 imported (``pytest.importorskip`` or ``pytest.skip(allow_module_level=True)`` at module
 level) ends the collection of the whole suite: ``collected 0 items / 1 skipped``. So no
 test module may skip at import time; each uses a ``pytestmark = pytest.mark.skipif(...)``.
-A required test dependency that is missing stops the run before collection with one line
-that names it (``conftest.pytest_configure``), not with an import error and 0 tests.
+A module that cannot be imported for want of a required test dependency is one skipped test
+that names it (``conftest.pytest_pycollect_makemodule``); the other modules still run.
 """
 
 import ast
 import os
 from pathlib import Path
+import re
 import subprocess
 import sys
 from typing import Iterator, List
@@ -77,19 +78,40 @@ HIDE = """import importlib.abc, sys
 class _Hide(importlib.abc.MetaPathFinder):
     def find_spec(self, name, path=None, target=None):
         if name.split('.')[0] == {name!r}:
-            raise ModuleNotFoundError(name)
+            raise ModuleNotFoundError('No module named ' + repr(name), name=name)
 sys.meta_path.insert(0, _Hide())
 """
+#: A test module that imports each REQUIRED package at its top.
+NEEDS = {'hypothesis': 'test_pairing.py', 'rosbags': 'test_cdr_codec.py',
+         'scipy': 'test_kinematics.py'}
 
 
 @pytest.mark.parametrize('name', REQUIRED)
-def test_a_missing_requirement_is_named_before_collection(name: str, tmp_path: Path) -> None:
-    """With one required module hidden, pytest exits 4 (usage error) naming it."""
+def test_a_missing_requirement_skips_only_the_modules_that_need_it(name: str,
+                                                                   tmp_path: Path) -> None:
+    """With one required package hidden, its module is one skip naming it; others run."""
     (tmp_path / 'sitecustomize.py').write_text(HIDE.format(name=name))
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(
         [str(tmp_path)] + [p for p in os.environ.get('PYTHONPATH', '').split(os.pathsep) if p]))
+    # hypothesis's own pytest plugin would be gone with it
+    plugins = ['-p', 'no:hypothesispytest'] if name == 'hypothesis' else []
+    r = subprocess.run([sys.executable, '-m', 'pytest', '-q', '-rs', '-p', 'no:cacheprovider']
+                       + plugins + [str(TEST_DIR / 'test_gaps.py'), str(TEST_DIR / NEEDS[name])],
+                       capture_output=True, text=True, env=env, cwd=str(TEST_DIR.parent),
+                       timeout=300)
+    out = r.stdout + r.stderr
+    assert r.returncode == 0, out
+    assert re.search(r'\b2[0-9] passed, 1 skipped\b', out), out  # test_gaps: 27 tests
+    assert f'{NEEDS[name]} needs {name}: python3 -m pip install -r requirements-test.txt' \
+        in out, out
+
+
+def test_any_other_import_error_still_fails(tmp_path: Path) -> None:
+    """A module importing a name that does not exist is an error, not a skip."""
+    broken = tmp_path / 'test_broken.py'
+    broken.write_text('from pm5dyn_ros.core import NoSuchName\n\n\ndef test_x():\n    pass\n')
     r = subprocess.run([sys.executable, '-m', 'pytest', '-q', '-p', 'no:cacheprovider',
-                        str(TEST_DIR / 'test_gaps.py')], capture_output=True, text=True,
-                       env=env, cwd=str(TEST_DIR.parent), timeout=120)
-    assert r.returncode == 4, r.stdout + r.stderr
-    assert f'the tests need {name}' in r.stderr, r.stdout + r.stderr
+                        '--rootdir', str(TEST_DIR.parent), '-c', '/dev/null',
+                        '--confcutdir', str(tmp_path), str(broken)], capture_output=True,
+                       text=True, cwd=str(TEST_DIR.parent), timeout=120)
+    assert r.returncode == 2 and 'NoSuchName' in r.stdout + r.stderr, r.stdout + r.stderr
