@@ -38,18 +38,24 @@ from pm5dyn_ros.core.result import MEANINGLESS, package_row, package_rows
 from pm5dyn_ros.pipeline.config import PipelineConfig
 from pm5dyn_ros.pipeline.counters import Counters
 from pm5dyn_ros.pipeline.rules import (
-    euler_rejection, euler_singular, FieldNames, Notice, Rejection, status_rejection,
+    euler_defined, euler_rejection, FieldNames, Notice, Rejection, status_rejection,
     yaw_disagrees, yaw_text,
 )
 from pm5dyn_ros.pipeline.wrench import WrenchBatch
 
 _STATUS = kernel.COLUMN['status']
 _GAMMA, _GAMMA_D = kernel.COLUMN['gamma'], kernel.COLUMN['gamma_d']
-_COND = kernel.COLUMN['cond']
-_MARGIN = slice(kernel.COLUMN['stroke_margin'], kernel.COLUMN['stroke_margin'] + 5)
 _L, _LD, _LDD, _F = (slice(kernel.COLUMN[name], kernel.COLUMN[name] + 5)
                      for name in ('l', 'ld', 'ldd', 'f'))
 _TAU_C = kernel.COLUMN['tau_c']
+# The columns a sample's judgement and geometry read, from the stroke margins to the
+# status (one short slice to floats instead of the whole row), and their offsets in it.
+_TAIL = slice(kernel.COLUMN['stroke_margin'], kernel.OUTPUT_WIDTH)
+_T_MARGIN = slice(0, 5)
+_T_STATUS, _T_GAMMA, _T_GAMMA_D, _T_COND = (kernel.COLUMN[name] - _TAIL.start for name in
+                                            ('status', 'gamma', 'gamma_d', 'cond'))
+_ONE_GOOD = np.ones(1, dtype=bool)  # ``BatchOutcome.good`` of one accepted sample
+_ONE_GOOD.flags.writeable = False
 #: Below this many published samples, the limits are counted sample by sample.
 SMALL_BATCH = 16
 _new = tuple.__new__  # a NamedTuple of a tuple, without its __new__'s argument parsing
@@ -120,8 +126,7 @@ def judge(model: Model, config: PipelineConfig, computed: Computed, motions: np.
         candidates = [0]
     else:  # the same rules on every row at once pick the samples to look at
         with np.errstate(invalid='ignore'):
-            issue = (euler_singular(task[:, 4]) | ~np.isfinite(task[:, 4])
-                     | (rows[:, _STATUS] != 0)
+            issue = (~euler_defined(task[:, 4]) | (rows[:, _STATUS] != 0)
                      | yaw_disagrees(yaw_tol, rate_tol, task[:, 15], task[:, 16],
                                      rows[:, _GAMMA], rows[:, _GAMMA_D]))
         candidates = np.flatnonzero(issue).tolist()
@@ -131,15 +136,14 @@ def judge(model: Model, config: PipelineConfig, computed: Computed, motions: np.
         if skip is not None and i in skip:
             continue
         t = task[i].tolist()
-        beta = t[4]
-        if not abs(beta) <= np.pi / 2 or euler_singular(beta):
+        if not euler_defined(t[4]):
             rejections[i] = euler_rejection(names(i), motions[i, ORIENTATION], i)
             continue
-        r = rows[i].tolist()
-        if r[_STATUS]:
+        r = rows[i, _TAIL].tolist()
+        if r[_T_STATUS]:
             rejections[i] = status_rejection(model, names(i), t[0:5], package_row(rows[i]), i)
             continue
-        gamma, gamma_d = r[_GAMMA], r[_GAMMA_D]
+        gamma, gamma_d = r[_T_GAMMA], r[_T_GAMMA_D]
         if not yaw_disagrees(yaw_tol, rate_tol, t[15], t[16], gamma, gamma_d):
             continue
         text = yaw_text(names(i), yaw_tol, rate_tol, t[15], t[16], gamma, gamma_d)
@@ -191,8 +195,8 @@ class BatchOutcome:
     """
     What became of N samples computed together.
 
-    ``good`` (N,) is True for the accepted samples; the others are in ``rejections``
-    (each with its index, in index order).
+    ``good`` (N,) is True for the accepted samples (read only); the others are in
+    ``rejections`` (each with its index, in index order).
     """
 
     times_ns: np.ndarray
@@ -244,21 +248,26 @@ def compute_batch(model: Model, config: PipelineConfig, counters: Counters,
     """
     computed = compute(model, motions, wrenches)
     verdict = judge(model, config, computed, motions, names, refused)
-    notices: List[Notice] = []
-    expired = [i for i in wrenches.expired_samples() if i not in refused]
+    notices: Tuple[Notice, ...] = ()
+    expired = wrenches.expired_samples()
+    if expired and refused:
+        expired = [i for i in expired if i not in refused]
     if expired:
         counters.wrench_expired += len(expired)
         first = wrenches.lookups[expired[0]]
-        notices.append(expired_notice(counters, config, int(times_ns[expired[0]]),
-                                      first.stamp_ns, first.age_ns))
+        notices = (expired_notice(counters, config, int(times_ns[expired[0]]),
+                                  first.stamp_ns, first.age_ns),)
     if verdict.yaw_disagreements:
-        notices += [warn(counters, 'yaw_disagreement', text)
-                    for _, text in verdict.yaw_disagreements]
+        notices += tuple(warn(counters, 'yaw_disagreement', text)
+                         for _, text in verdict.yaw_disagreements)
         counters.yaw_warnings += len(verdict.yaw_disagreements)
-    bad = {**refused, **verdict.rejections}
+    bad = {**refused, **verdict.rejections} if refused else verdict.rejections
     n = len(times_ns)
-    good = np.empty(n, dtype=bool)
-    good.fill(True)  # np.ones costs ten times more for one sample
+    if n == 1 and not bad:
+        good = _ONE_GOOD  # a live sample's usual case: no array to make
+    else:
+        good = np.empty(n, dtype=bool)
+        good.fill(True)  # np.ones costs ten times more for a few samples
     # The latest computed sample's geometry (a rejected one's too: a negative margin or a
     # large condition number is what a monitor wants to see), but none from a pose at the
     # Euler singularity (its angles are undefined) or an unsolvable one.
@@ -268,10 +277,10 @@ def compute_batch(model: Model, config: PipelineConfig, counters: Counters,
         last = next((i for i in range(n - 1, -1, -1) if i not in refused
                      and (i not in bad or bad[i].code != 'euler_singularity')), -1)
     if last >= 0:
-        row = computed.rows[last].tolist()
-        if not int(row[_STATUS]) & MEANINGLESS:
-            counters.note_geometry(row[_MARGIN], row[_COND])
-    if limits is not None:
+        r = computed.rows[last, _TAIL].tolist()
+        if not int(r[_T_STATUS]) & MEANINGLESS:
+            counters.note_geometry(r[_T_MARGIN], r[_T_COND])
+    if limits is not None and limits.active:
         count_limits(limits, counters, computed, times_ns, np.flatnonzero(good))
     return BatchOutcome(times_ns, computed, good,
-                        tuple(bad[i] for i in sorted(bad)) if bad else (), tuple(notices))
+                        tuple(bad[i] for i in sorted(bad)) if bad else (), notices)

@@ -75,7 +75,7 @@ class Counters:
 
     def note_geometry(self, margin: Sequence[float], cond: float) -> None:
         """Keep a computed sample's stroke margins (5) and condition number (finite ones)."""
-        values = margin if margin.__class__ is tuple else list(margin)
+        values = margin if margin.__class__ in _SEQUENCES else list(margin)
         smallest = min(values)
         if math.isfinite(smallest + sum(values) + cond):  # NaN would break min()
             leg = values.index(smallest)
@@ -86,6 +86,9 @@ class Counters:
     def snapshot(self) -> 'Counters':
         """Return an independent copy (the tables copied too)."""
         return copy.deepcopy(self)
+
+
+_SEQUENCES = (tuple, list)  # those with .index: no copy
 
 
 class TimingWindow:

@@ -278,6 +278,10 @@ class DynamicsEngine:
     def _part_rejection(self, sample: Sample) -> Optional[Rejection]:
         """Return why a complete sample's parts cannot be used (bad value, frame), if so."""
         base = self._config.base_frame
+        pose, twist, accel = sample.pose, sample.twist, sample.accel
+        if (pose[0] == base and twist[0] == base and accel[0] == base
+                and pose[1].__class__ is twist[1].__class__ is accel[1].__class__ is tuple):
+            return None  # the usual case: three checked parts (a MessageError is no tuple)
         for kind, (frame_id, item) in ((POSE, sample.pose), (TWIST, sample.twist),
                                        (ACCEL, sample.accel)):
             if isinstance(item, MessageError):

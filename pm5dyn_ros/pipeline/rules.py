@@ -42,6 +42,7 @@ Quat = Tuple[float, float, float, float]
 ZERO_QUATERNION_NORM = 1e-9
 #: |beta| above this (rad) is the X-Y'-Z'' Euler singularity (cos beta < 1e-6).
 BETA_LIMIT = math.pi / 2 - 1e-6
+_TWO_PI = 2.0 * math.pi
 #: The numbers of a point or sample that failed validation: zeros, identity orientation.
 STAND_IN_ROW = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0) + (0.0,) * 12
 
@@ -159,12 +160,11 @@ def normalized_quaternion(q: Sequence[float], field: str, tolerance: float) -> Q
     The quaternion rule for one quaternion, with the text: a non-finite, zero or further
     unnormalised quaternion raises, naming ``field``.
     """
-    qx, qy, qz, qw = q = tuple(map(float, q))
-    if not math.isfinite(qx + qy + qz + qw):
-        _non_finite(q, _quaternion_fields(field))
+    qx, qy, qz, qw = q
     norm = quaternion_norm(qx, qy, qz, qw)
-    if not quaternion_usable(norm, tolerance):
-        value = (qx, qy, qz, qw)
+    if not quaternion_usable(norm, tolerance):  # a NaN or infinity is not usable either
+        value = qx, qy, qz, qw = tuple(map(float, q))
+        _non_finite(value, _quaternion_fields(field))
         if norm < ZERO_QUATERNION_NORM:
             raise MessageError(field, value, 'zero quaternion (no orientation)',
                                'zero_quaternion')
@@ -187,10 +187,9 @@ def checked_pose(values: Sequence[float], tolerance: float,
                  topic: str = DESIRED_POSE) -> Tuple[float, ...]:
     """Return a PoseStamped's position and unit quaternion, or raise ``MessageError``."""
     v = tuple(values)
-    position, orientation = _pose_fields(topic)
     if not math.isfinite(v[0] + v[1] + v[2]):
-        _non_finite(v[0:3], position)
-    return v[0:3] + normalized_quaternion(v[3:7], orientation, tolerance)
+        _non_finite(v[0:3], _pose_fields(topic)[0])
+    return v[0:3] + normalized_quaternion(v[3:7], _pose_fields(topic)[1], tolerance)
 
 
 @functools.lru_cache(maxsize=16)
@@ -345,9 +344,13 @@ def point_fields(index: int, joint: int) -> FieldNames:
                       f'{point}.velocities[{joint}].angular')
 
 
-def euler_singular(beta: Any) -> Any:
-    """Return True where beta is at the X-Y'-Z'' singularity (|beta| = 90 deg)."""
-    return abs(beta) > BETA_LIMIT
+def euler_defined(beta: Any) -> Any:
+    """
+    Return True where beta is off the X-Y'-Z'' singularity (|beta| = 90 deg): the rule.
+
+    False for a beta that is not a number, too (so one comparison tests both).
+    """
+    return abs(beta) <= BETA_LIMIT
 
 
 def euler_rejection(names: FieldNames, orientation: Sequence[float],
@@ -358,14 +361,14 @@ def euler_rejection(names: FieldNames, orientation: Sequence[float],
                      "where the X-Y'-Z'' angles (and their rates) are undefined", index)
 
 
-def _wrap_angle(a: Any) -> Any:
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
-
-
 def yaw_disagrees(yaw_tolerance: float, yaw_rate_tolerance: float, gamma_cmd: Any,
                   gamma_d_cmd: Any, gamma: Any, gamma_d: Any) -> Any:
-    """Return True where the commanded yaw / yaw rate disagree with the constraint."""
-    return ((abs(_wrap_angle(gamma_cmd - gamma)) > yaw_tolerance)
+    """
+    Return True where the commanded yaw / yaw rate disagree with the constraint.
+
+    The yaw difference is wrapped to [-pi, pi) first. Floats or arrays.
+    """
+    return ((abs((gamma_cmd - gamma + math.pi) % _TWO_PI - math.pi) > yaw_tolerance)
             | (abs(gamma_d_cmd - gamma_d) > yaw_rate_tolerance))
 
 

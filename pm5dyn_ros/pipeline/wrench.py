@@ -92,6 +92,10 @@ class WrenchBatch(NamedTuple):
     def of(cls, lookups: Sequence[WrenchLookup]) -> 'WrenchBatch':
         """Return the batch of N one-sample lookups (the replay collects them)."""
         fresh = WrenchState.FRESH
+        if len(lookups) == 1:  # a live sample: no loop (a third of this call's cost)
+            look = lookups[0]
+            return _new(cls, (np.array((load_of(look.wrench) if look.state is fresh
+                                        else NO_LOAD,)), (look,)))  # type: ignore[arg-type]
         loads = [load_of(look.wrench) if look.state is fresh  # type: ignore[arg-type]
                  else NO_LOAD for look in lookups]
         return _new(cls, (np.array(loads, dtype=np.float64) if loads
@@ -115,7 +119,10 @@ class WrenchBatch(NamedTuple):
     def expired_samples(self) -> List[int]:
         """Return the indices of the samples whose latest wrench was too old (zero applied)."""
         gone = WrenchState.EXPIRED
-        return [i for i, look in enumerate(self.lookups) if look.state is gone]
+        lookups = self.lookups
+        if len(lookups) == 1:  # a live sample: no loop
+            return [0] if lookups[0].state is gone else []
+        return [i for i, look in enumerate(lookups) if look.state is gone]
 
     @property
     def expired(self) -> np.ndarray:
