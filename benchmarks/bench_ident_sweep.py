@@ -19,7 +19,9 @@ Each case (``test/ident_cases.py``): a random true machine (every inertial param
 trajectory kinds (the tool's designed excitation, a random multi-sine it did not
 design, the paper's circle then a slow multi-sine), a rate of 100-1000 Hz, 10-120 s,
 Gaussian force noise of 0-20 N. Printed per case: converged / not excited / failed, the
-identification's wall time, the validation RMS on an unseen trajectory (another
+identification's wall time, the predicted error on the validation motion (``--predict``'s
+figure: a converged case above ``--prediction-limit`` is "not excited for the motion"),
+the validation RMS on an unseen trajectory (another
 multi-sine and the circle, the identified model's forces minus the true ones) against
 the noise sigma and against the CAD model's. The markdown table goes to --out.
 
@@ -40,7 +42,7 @@ from ident_cases import (  # noqa: E402
 )
 import numpy as np  # noqa: E402
 from pm5dyn_ros.core import default_model, kernel  # noqa: E402
-from pm5dyn_ros.ident import design_excitation  # noqa: E402
+from pm5dyn_ros.ident import DEFAULT_PREDICTION_LIMIT, design_excitation  # noqa: E402
 
 RATES = (100.0, 200.0, 500.0, 1000.0)
 
@@ -51,6 +53,9 @@ def main() -> None:
     parser.add_argument('--cases', type=int, default=54, help='number of cases (54)')
     parser.add_argument('--seed', type=int, default=0, help='seed of the first case (0)')
     parser.add_argument('--out', help='write the markdown table here too')
+    parser.add_argument('--prediction-limit', type=float, default=DEFAULT_PREDICTION_LIMIT,
+                        help='predicted error (÷ σ) on the validation motion above which a '
+                        'converged case is "not excited for the motion" (%(default)g)')
     args = parser.parse_args()
     print(f'{platform.processor() or platform.machine()}, python {platform.python_version()}'
           f', numpy {np.__version__}, dynamics: {kernel.backend()}', flush=True)
@@ -59,8 +64,8 @@ def main() -> None:
                    design_excitation(default_model(), period=8.0, seed=1))
     print(f'designed 2 excitations in {time.perf_counter() - started:.0f} s', flush=True)
     head = ('| case | trajectory | rate (Hz) | length (s) | equations | noise σ (N) | drive '
-            '| result | time (s) | validation RMS (N) | ÷ σ | CAD RMS (N) |')
-    rows = [head, '|' + '---|' * 12]
+            '| result | time (s) | predicted ÷ σ | validation RMS (N) | ÷ σ | CAD RMS (N) |')
+    rows = [head, '|' + '---|' * 13]
     print(head, flush=True)
     outcomes = []
     for case in range(args.seed, args.seed + args.cases):
@@ -74,23 +79,29 @@ def main() -> None:
         states = trajectory(kind, rng, rate, duration, excitations)
         out = run_case(true, states, noise, rng, validation_states(rng))
         ratio = out.validation_rms / noise if noise > 0.0 else float('nan')
+        # The tool's answer for the validation motion as the planned one (--predict):
+        # converged, but not excited for that motion when the predicted error is too big.
+        status = out.status
+        if status == 'converged' and out.predicted > args.prediction_limit:
+            status = 'not excited for the motion'
         row = (f'| {case} | {kind} | {rate:g} | {duration:.0f} | {5 * out.samples} | '
-               f'{noise:.1f} | {"on" if drive else "off"} | {out.status} | '
-               f'{out.seconds:.1f} | {out.validation_rms:.3g} | {ratio:.2f} | '
-               f'{out.cad_rms:.3g} |')
+               f'{noise:.1f} | {"on" if drive else "off"} | {status} | '
+               f'{out.seconds:.1f} | {out.predicted:.2f} | {out.validation_rms:.3g} | '
+               f'{ratio:.2f} | {out.cad_rms:.3g} |')
         rows.append(row)
-        outcomes.append((out, noise))
+        outcomes.append((out, noise, status))
         print(row + (f'  {out.message[:160]}' if out.message else ''), flush=True)
-    converged = [o for o, _ in outcomes if o.status == 'converged']
-    noisy = [(o, n) for o, n in outcomes if o.status == 'converged' and n > 0.0]
-    worst = max((o.validation_rms / n for o, n in noisy), default=float('nan'))
-    exact = max((o.validation_rms for o, n in outcomes
+    converged = [o for o, _, _ in outcomes if o.status == 'converged']
+    adequate = [(o, n) for o, n, s in outcomes if s == 'converged' and n > 0.0]
+    worst = max((o.validation_rms / n for o, n in adequate), default=float('nan'))
+    exact = max((o.validation_rms for o, n, _ in outcomes
                  if o.status == 'converged' and n == 0.0), default=float('nan'))
     summary = [
         '', f'{len(converged)} of {len(outcomes)} converged; '
-        + ', '.join(f'{s}: {sum(o.status == s for o, _ in outcomes)}'
-                    for s in sorted({o.status for o, _ in outcomes} - {'converged'})),
-        f'validation RMS / noise sigma: worst {worst:.3f}; noise-free cases: worst '
+        + ', '.join(f'{s}: {sum(st == s for _, _, st in outcomes)}'
+                    for s in sorted({st for _, _, st in outcomes} - {'converged'})),
+        f'validation RMS / noise sigma where adequate for the validation motion (predicted '
+        f'<= {args.prediction_limit:g} sigma): worst {worst:.3f}; noise-free cases: worst '
         f'{exact:.3g} N; identification time: median '
         f'{np.median([o.seconds for o in converged]):.1f} s, worst '
         f'{max(o.seconds for o in converged):.1f} s',

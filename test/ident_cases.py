@@ -34,7 +34,7 @@ from pm5dyn_ros.core import (
 )
 from pm5dyn_ros.ident import (
     ExcitationTrajectory, IdentificationError, identified_parameters, identify,
-    trajectory_limits,
+    predicted_error, trajectory_limits,
 )
 from pm5dyn_ros.paper import circle_trajectory
 
@@ -132,6 +132,7 @@ class CaseResult:
     validation_rms: float
     cad_rms: float
     message: str = ''
+    predicted: float = float('nan')  # predicted error on the validation motion / sigma
 
 
 def run_case(true: Model, states: States, noise: float, rng: np.random.Generator,
@@ -165,7 +166,9 @@ def run_case(true: Model, states: States, noise: float, rng: np.random.Generator
         return float(np.sqrt(np.mean((inverse_dynamics_batch(m, *validation).f - f_true)
                                      ** 2)))
 
-    return CaseResult('converged', seconds, states[0].shape[0], rms(model), rms(cad))
+    predicted = predicted_error(result, cad, *validation)
+    return CaseResult('converged', seconds, states[0].shape[0], rms(model), rms(cad),
+                      predicted=predicted.overall)
 
 
 def validation_states(rng: np.random.Generator) -> States:

@@ -113,6 +113,37 @@ def test_identified_file_loads_and_predicts_within_the_noise(
     assert rms(error) < 0.5 * NOISE  # the model itself, without the noise
 
 
+def test_predict_reports_the_error_on_a_planned_motion(
+        tmp_path: Path, model: Model, bags: Tuple[Path, Path, Model]) -> None:
+    """
+    --predict: a planned motion without joint states gets its predicted force error.
+
+    Within the limit: exit 0 and the figure in report.json and the printed report.
+    Above it (a limit the designed excitation cannot meet): exit 9, the motion and the
+    parameters named, and every output still written.
+    """
+    fit, _, _ = bags
+    planned = tmp_path / 'planned'  # the circle at 50 Hz: motion topics only
+    assert run_module('trajectory', planned, '--case', 'a', '--rate', 50).returncode == 0
+    r = run_module('identify', fit, '--out', tmp_path / 'ok', '--quiet', '--predict', planned)
+    assert r.returncode == 0, r.stderr
+    report = json.loads((tmp_path / 'ok' / 'report.json').read_text())
+    (p,) = report['prediction']
+    assert p['bag'] == str(planned) and p['samples'] > 90
+    assert 0.0 < p['overall'] < 0.5 and len(p['ratio']) == 5 and 1 <= p['worst_leg'] <= 5
+    assert 'planned motion planned: predicted force error' in r.stdout
+    r = run_module('identify', fit, '--out', tmp_path / 'tight', '--quiet', '--predict',
+                   planned, '--prediction-limit', f'{0.5 * p["overall"]:g}')
+    check(r, ExitCode.NOT_EXCITED, f'not excited for the planned motion {planned}',
+          '--prediction-limit')
+    for name in ('identified.yaml', 'report.json', 'fit.png'):
+        assert (tmp_path / 'tight' / name).exists(), name
+    failure = json.loads((tmp_path / 'tight' / 'report.json').read_text())['failure']
+    assert failure['code'] == 'ill_conditioned'
+    check(run_module('identify', fit, '--out', tmp_path / 'x', '--predict', planned,
+                     '--prediction-limit', '0'), ExitCode.USAGE, '--prediction-limit 0')
+
+
 @pytest.mark.parametrize('method', ['savgol', 'butterworth'])
 def test_from_joint_positions_gives_the_same_quality(
         tmp_path: Path, bags: Tuple[Path, Path, Model], method: str) -> None:

@@ -21,7 +21,8 @@ column pivoting); ``wls``: weighted least squares with standard deviations;
 Clarabel, imported on first use); ``estimate``: ``identify`` runs both; ``result``:
 what it returns; ``excitation``: an optimised periodic multi-sine trajectory;
 ``identified_model``: back to a complete, validated model and its ROS 2 parameters
-file.
+file; ``prediction``: the predicted force error of an estimate on a planned motion
+(is the recording adequate for it?).
 """
 
 from pm5dyn_ros.ident.base import analyse_regressor, base_parameters, BaseParameters
@@ -36,6 +37,9 @@ from pm5dyn_ros.ident.identified_model import (
     identified_parameters, IdentifiedParameters, parameters_yaml, wls_standard,
     write_parameters_file,
 )
+from pm5dyn_ros.ident.prediction import (
+    DEFAULT_PREDICTION_LIMIT, predicted_error, PredictedError,
+)
 from pm5dyn_ros.ident.regressor import (
     IdentificationError, IdentificationErrorCode, model_with_parameters, NUM_STANDARD,
     PARAMETER_NAMES, Regressor, regressor, regressor_batch, STANDARD_PARAMETERS,
@@ -48,6 +52,7 @@ from pm5dyn_ros.ident.wls import (
 
 __all__ = [
     'analyse_regressor', 'base_parameters', 'BaseParameters', 'check_data',
+    'DEFAULT_PREDICTION_LIMIT', 'predicted_error', 'PredictedError',
     'consistent_estimate', 'ConsistentEstimate', 'ConsistentFitError', 'design_excitation',
     'excitation_check', 'LegFactors',
     'ExcitationLimits', 'ExcitationTrajectory', 'identified_parameters',

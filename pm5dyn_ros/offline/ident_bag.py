@@ -210,33 +210,40 @@ class _JointStates:
 
 
 def read_identification_data(path: Path, model: Model, options: DataOptions,
-                             progress: Optional[Callable[[int, int], None]] = None
-                             ) -> IdentificationData:
-    """Read one bag into identification samples; see the module docstring."""
+                             progress: Optional[Callable[[int, int], None]] = None,
+                             planned: bool = False) -> IdentificationData:
+    """
+    Read one bag into identification samples; see the module docstring.
+
+    ``planned``: a planned motion (``pm5dyn-identify --predict``): the motion topics and
+    the wrench only, no joint states; ``f`` is NaN (nothing was measured).
+    """
     topics, config = options.topics, options.config
     joint_topic, wrench_topic = topics[MEASURED_JOINT_STATE], topics[EXTERNAL_WRENCH]
-    motion_topics = {} if options.from_joint_positions else topics.types(MOTION_INPUTS)
+    from_positions = options.from_joint_positions and not planned
+    motion_topics = {} if from_positions else topics.types(MOTION_INPUTS)
     kinds = dict(zip(motion_topics, (POSE, TWIST, ACCEL)))
     processor = DynamicsEngine(model, config)
     samples: List[Sample] = []
     lookups: List[WrenchLookup] = []
     with BagReader(path) as reader:
-        wanted = dict(motion_topics, **topics.types([MEASURED_JOINT_STATE]))
+        wanted = dict(motion_topics) if planned else dict(
+            motion_topics, **topics.types([MEASURED_JOINT_STATE]))
         reader.require(wanted)
         if wrench_topic in reader.topics():
             wanted.update(topics.types([EXTERNAL_WRENCH]))
             reader.require(wanted)
         total = reader.message_count(wanted)
         counts = dict.fromkeys(wanted, 0)
-        joints = _JointStates(tuple(config.joint_names), options.from_joint_positions,
-                              reader.typestore, wanted[joint_topic])
+        joints = _JointStates(tuple(config.joint_names), from_positions, reader.typestore,
+                              topics.types([MEASURED_JOINT_STATE])[joint_topic])
         done = 0
         for batch in reader.raw_batches(wanted):
             for topic, _, data in batch:
                 counts[topic] += 1
                 if topic == joint_topic:
                     joints.add(data)
-                    if options.from_joint_positions:
+                    if from_positions:
                         lookups.append(processor.take_wrench(joints.stamps[-1]))
                 elif topic == wrench_topic:
                     processor.add_wrench(cdr.decode_wrench_stamped(data))
@@ -251,10 +258,12 @@ def read_identification_data(path: Path, model: Model, options: DataOptions,
         processor.flush()
     if progress is not None:
         progress(total, total)
+    if planned:
+        return _planned(path, processor, samples, lookups, counts)
     if not joints.stamps:
         raise IdentificationError(IdentificationErrorCode.TOO_FEW_SAMPLES,
                                   f'{path}: no {MEASURED_JOINT_STATE} messages')
-    if options.from_joint_positions:
+    if from_positions:
         return _from_positions(path, model, options, joints, lookups, counts)
     return _from_motion(path, options, processor, joints, samples, lookups, counts)
 
@@ -308,6 +317,25 @@ def _from_motion(path: Path, options: DataOptions, processor: DynamicsEngine,
     return IdentificationData(stamps[matched], task[:, 0:5], task[:, 5:10], task[:, 10:15],
                               effort, wrench.force, wrench.moment, wrench.in_platform,
                               dropped, counts, str(path))
+
+
+def _planned(path: Path, processor: DynamicsEngine, samples: List[Sample],
+             lookups: List[WrenchLookup], counts: Dict[str, int]) -> IdentificationData:
+    """Return the accepted motion samples of a planned motion, f NaN (not measured)."""
+    if not samples:
+        raise IdentificationError(IdentificationErrorCode.TOO_FEW_SAMPLES,
+                                  f'{path}: no complete motion sample (pose, twist and '
+                                  'accel with one stamp)')
+    out = processor.process_samples(samples, lookups)
+    dropped: Dict[str, int] = {}
+    for rejection in out.rejections:
+        dropped[rejection.code] = dropped.get(rejection.code, 0) + 1
+    rows = np.flatnonzero(out.good)
+    task = out.computed.task[rows]
+    wrench = WrenchBatch.of([lookups[i] for i in rows])
+    return IdentificationData(out.times_ns[rows], task[:, 0:5], task[:, 5:10],
+                              task[:, 10:15], np.full((rows.size, 5), np.nan), wrench.force,
+                              wrench.moment, wrench.in_platform, dropped, counts, str(path))
 
 
 def _nearest(sorted_stamps: np.ndarray, stamps: np.ndarray) -> np.ndarray:

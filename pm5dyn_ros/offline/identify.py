@@ -49,7 +49,10 @@ from pm5dyn_ros.ident import IdentificationResult, identified_parameters, identi
 from pm5dyn_ros.ident.identified_model import (
     complete_model, IdentifiedParameters, wls_standard, write_parameters_file,
 )
-from pm5dyn_ros.ident.regressor import IdentificationError
+from pm5dyn_ros.ident.prediction import (
+    DEFAULT_PREDICTION_LIMIT, predicted_error, PredictedError,
+)
+from pm5dyn_ros.ident.regressor import IdentificationError, IdentificationErrorCode
 from pm5dyn_ros.ident.wls import DEFAULT_MAX_CONDITION
 from pm5dyn_ros.offline.bagio import prepare_output
 from pm5dyn_ros.offline.ident_bag import DataOptions, IdentificationData
@@ -69,6 +72,7 @@ class IdentifyOptions:
     source: str = 'consistent'
     max_condition: float = DEFAULT_MAX_CONDITION
     force: bool = False
+    prediction_limit: float = DEFAULT_PREDICTION_LIMIT
 
 
 @dataclass(frozen=True, eq=False)
@@ -107,6 +111,7 @@ class IdentifyReport:
     validation: List[Fit]
     files: Dict[str, Path]
     failure: Optional[IdentificationError] = None
+    predictions: List[Tuple[str, PredictedError]] = field(default_factory=list)
 
     def summary(self) -> Dict[str, Any]:
         """Return report.json's content."""
@@ -124,6 +129,7 @@ class IdentifyReport:
                               'message': str(self.failure)}
         out['fit'] = self.fit.summary()
         out['validation'] = [v.summary() for v in self.validation]
+        out['prediction'] = [dict(bag=name, **p.summary()) for name, p in self.predictions]
         return out
 
     def text(self) -> str:
@@ -145,6 +151,8 @@ class IdentifyReport:
         for v in self.validation:
             lines += [row(f'{Path(v.name).name}, CAD model', v.rms(v.cad)),
                       row(f'{Path(v.name).name}, identified', v.rms(v.identified))]
+        for name, p in self.predictions:
+            lines += [f'planned motion {Path(name).name}: {p.text()}']
         if self.identified is not None and self.identified.moved:
             lines += ['', 'unseen parameters moved from CAD for consistency: '
                       + ', '.join(self.identified.moved)]
@@ -181,8 +189,16 @@ def predict(model: Model, data: IdentificationData) -> np.ndarray:
 def identify_bags(bags: Sequence[Path], model: Model, out_dir: Path,
                   options: IdentifyOptions = IdentifyOptions(),
                   validate: Sequence[Path] = (),
-                  progress: Optional[Callable[[str], None]] = None) -> IdentifyReport:
-    """Identify ``model``'s parameters from ``bags``; write and return the report."""
+                  progress: Optional[Callable[[str], None]] = None,
+                  planned: Sequence[Path] = ()) -> IdentifyReport:
+    """
+    Identify ``model``'s parameters from ``bags``; write and return the report.
+
+    ``planned``: bags of planned motions (motion topics, no joint states needed): the
+    estimate's predicted force error on each (``ident.predicted_error``); one above
+    ``options.prediction_limit`` noise sigmas is the failure NOT_EXCITED for that motion
+    (exit 9), after everything is written.
+    """
     if options.source not in SOURCES:
         raise ValueError(f'source {options.source!r}: expected one of {SOURCES}')
     files = {name: out_dir / name for name in OUTPUTS}
@@ -225,11 +241,28 @@ def identify_bags(bags: Sequence[Path], model: Model, out_dir: Path,
         say(f'validating on {bag}')
         v = read_identification_data(bag, model, options.data)
         validation.append(Fit(str(bag), v, predict(model, v), predict(predicted, v)))
+    predictions = []
+    for bag in planned:
+        say(f'predicting the error on {bag}')
+        motion = read_identification_data(bag, model, options.data, planned=True)
+        p = predicted_error(result, model, motion.x, motion.xd, motion.xdd,
+                            motion.force if motion.loaded else None,
+                            motion.moment if motion.loaded else None, motion.in_platform)
+        predictions.append((str(bag), p))
+        if failure is None and not p.adequate(options.prediction_limit):
+            failure = IdentificationError(
+                IdentificationErrorCode.ILL_CONDITIONED,
+                f'not excited for the planned motion {bag}: {p.text()}; more than the limit '
+                f'{options.prediction_limit:g} sigma (--prediction-limit). Record a motion '
+                'that moves along these parameters (e.g. pm5dyn-trajectory --excitation), '
+                'or the planned motion itself', parameters=p.names)
+            say(f'{failure}')
     out_dir.mkdir(parents=True, exist_ok=True)
     written = {'parameters': files[name], 'report.json': files['report.json'],
                'fit.png': files['fit.png']}
     write_parameters_file(files[name], params, comment=head)
-    report = IdentifyReport(result, identified, fit, validation, written, failure)
+    report = IdentifyReport(result, identified, fit, validation, written, failure,
+                            predictions)
     files['report.json'].write_text(json.dumps(report.summary(), indent=1) + '\n')
     plot_fit(files['fit.png'], fit, validation[0] if validation else None)
     return report

@@ -22,6 +22,7 @@ from typing import List, Optional, Sequence
 
 from pm5dyn_ros.core import default_model, model_from_yaml
 from pm5dyn_ros.ident.joint_data import DifferentiationOptions, FILTERS
+from pm5dyn_ros.ident.prediction import DEFAULT_PREDICTION_LIMIT
 from pm5dyn_ros.ident.wls import DEFAULT_MAX_CONDITION
 from pm5dyn_ros.offline.bagtopics import BagTopics
 from pm5dyn_ros.offline.cli.common import add_pairing_options, ExitCode, pairing_config, run
@@ -47,6 +48,14 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument('--validate', type=Path, action='append', default=[], metavar='BAG',
                    help='also report the residuals on this bag, not used for the fit '
                    '(repeatable)')
+    p.add_argument('--predict', type=Path, action='append', default=[], metavar='BAG',
+                   help='a planned motion (desired_pose, desired_twist, desired_accel; no '
+                   "joint states needed): report the estimate's predicted force error on it "
+                   'and exit 9 (not excited) when it exceeds --prediction-limit '
+                   '(repeatable)')
+    p.add_argument('--prediction-limit', type=float, default=DEFAULT_PREDICTION_LIMIT,
+                   metavar='SIGMAS', help='the largest predicted force error on a --predict '
+                   'motion, RMS over the legs in noise sigmas (%(default)g)')
     p.add_argument('--params', type=Path, metavar='pm5dyn.yaml',
                    help='parameters file of the CAD model: geometry, and the prior of the '
                    'parameters the data cannot see (default: the embedded model)')
@@ -96,17 +105,21 @@ def main(argv: List[str]) -> int:
         p.error(str(exc))
     if not args.max_condition > 1.0:
         p.error(f'--max-condition {args.max_condition}: must be > 1')
+    if not args.prediction_limit > 0.0:
+        p.error(f'--prediction-limit {args.prediction_limit}: must be > 0')
     model = model_from_yaml(args.params) if args.params else default_model()
     options = IdentifyOptions(
         data=DataOptions(BagTopics().remapped(args.topics), config,
                          args.from_joint_positions, differentiation),
-        source=args.estimate, max_condition=args.max_condition, force=args.force)
+        source=args.estimate, max_condition=args.max_condition, force=args.force,
+        prediction_limit=args.prediction_limit)
 
     def say(text: str) -> None:
         if not args.quiet:
             print(f'{PROG}: {text}', file=sys.stderr, flush=True)
 
-    report = identify_bags(args.bags, model, args.out, options, args.validate, say)
+    report = identify_bags(args.bags, model, args.out, options, args.validate, say,
+                           args.predict)
     print(report.text())
     print('wrote ' + ', '.join(str(path) for path in report.files.values()))
     if report.failure is not None:
