@@ -62,6 +62,7 @@ class MessageAdapter:
         """Create the adapter; ``types`` defaults to the rosbags Jazzy classes."""
         self.types = types if types is not None else MessageTypes.from_rosbags()
         self.engine = DynamicsEngine(model, config)
+        self._builder = self._output_builder()
 
     @property
     def model(self) -> Model:
@@ -76,6 +77,7 @@ class MessageAdapter:
     def reconfigure(self, model: Model, config: PipelineConfig) -> None:
         """Use ``model`` and ``config`` from now on (``DynamicsEngine.reconfigure``)."""
         self.engine.reconfigure(model, config)
+        self._builder = self._output_builder()
 
     def stats(self) -> Counters:
         """Return a snapshot of the counters."""
@@ -107,11 +109,12 @@ class MessageAdapter:
             objects.trajectory_rows(msg, self.config.platform_joint))
         outputs = None
         if out.published:
-            outputs = self._builder().trajectory(out.stamp_ns, out.published_result(),
+            outputs = self._builder.trajectory(out.stamp_ns, out.published_result(),
                                                  out.published_time_from_start_ns())
         return TrajectoryMessageOutcome(**_fields(out), outputs=outputs)
 
-    def _builder(self) -> OutputBuilder:
+    def _output_builder(self) -> OutputBuilder:
+        """Return the builder of the config's outputs (made once: it holds messages)."""
         cfg = self.config
         return OutputBuilder(self.types, cfg.joint_names, cfg.base_frame, cfg.constraint_joint)
 
@@ -123,7 +126,7 @@ class MessageAdapter:
             cfg = self.config
             tfs = (seconds_to_ns(cfg.trajectory_time_from_start)
                    if cfg.publish_joint_trajectory else None)
-            outputs = self._builder().sample(out.stamp_ns, out.result, tfs)
+            outputs = self._builder.sample(out.stamp_ns, out.result, tfs)
         return SampleMessageOutcome(**_fields(out), outputs=outputs)
 
 
