@@ -21,7 +21,9 @@ rules twice, timed per input in one run:
   message objects out (what the node cost when rclpy handed it objects);
 * the bytes path: serialized CDR bytes into ``BytesProcessor.handle``, serialized output
   bytes out: exactly what the rclpy node runs per callback (decode, rules, kernel,
-  encode), so the figure is the node's own cost above rclpy's raw transport.
+  encode), so the figure is the node's own cost above rclpy's raw transport; once with
+  the fast lane (the node's), once without it (``fast=False``: the Python path, which
+  answers what the lane declines and runs where no compiler built the lane).
 
 Three inputs: a three-topic sample (wrench, pose, twist, accel in; four outputs), a
 one-point desired_trajectory message (two outputs), and 100-point chunks (per point).
@@ -63,12 +65,14 @@ def _time(calls: Sequence[Callable[[], object]], per: int = 1) -> np.ndarray:
     return cost
 
 
-def _row(label: str, objects: np.ndarray, wire: np.ndarray, unit: str = 'us') -> None:
+def _row(label: str, objects: np.ndarray, python: np.ndarray, wire: np.ndarray,
+         unit: str = 'us') -> None:
     o50, o99 = np.percentile(objects, (50, 99))
+    p50, p99 = np.percentile(python, (50, 99))
     w50, w99 = np.percentile(wire, (50, 99))
     goal = GOALS_US[label]
-    print(f'| {label} | {o50:.2f} / {o99:.2f} | {w50:.2f} / {w99:.2f} | {o50 / w50:.1f}x | '
-          f'{goal:g} {unit} p50: {"met" if w50 <= goal else "missed"} |')
+    print(f'| {label} | {o50:.2f} / {o99:.2f} | {p50:.2f} / {p99:.2f} | {w50:.2f} / {w99:.2f} '
+          f'| {o50 / w50:.1f}x | {goal:g} {unit} p50: {"met" if w50 <= goal else "missed"} |')
 
 
 def main(n: int = 3000) -> None:
@@ -94,18 +98,19 @@ def main(n: int = 3000) -> None:
         proc.add_twist(s[2])
         assert proc.add_accel(s[3]).outputs is not None
 
-    wire = BytesProcessor(model, PipelineConfig())
-
-    def wire_sample(r: tuple) -> None:
+    def wire_sample(wire: BytesProcessor, r: tuple) -> None:
         for name, data in zip(names, r):
             out = wire.handle(name, data)
         assert len(out) == 4
 
     print(f'dynamics: {kernel.backend()}; {n} samples per input; cost p50 / p99\n')
-    print('| input | objects path (us) | bytes path (us) | ratio | goal |')
-    print('|---|---|---|---|---|')
+    print('| input | objects path (us) | bytes path, Python only (us) | bytes path (us) | ratio '
+          '| goal |')
+    print('|---|---|---|---|---|---|')
+    python, wire = (BytesProcessor(model, PipelineConfig(), fast=fast) for fast in (False, True))
     _row('three-topic sample', _time([lambda s=s: objects_sample(s) for s in samples]),
-         _time([lambda r=r: wire_sample(r) for r in raw]))
+         _time([lambda r=r: wire_sample(python, r) for r in raw]),
+         _time([lambda r=r: wire_sample(wire, r) for r in raw]))
 
     point_msgs = [task_trajectory_message(types, model, int(stamps[i]), 'base', 'platform',
                                           [0], x[i:i + 1], xd[i:i + 1], xdd[i:i + 1])
@@ -113,11 +118,13 @@ def main(n: int = 3000) -> None:
     config = PipelineConfig(wrench_timeout=1e6)
     proc = MessageAdapter(model, config, types)
     proc.add_wrench(samples[0][0])
-    wire = BytesProcessor(model, config)
-    wire.handle(topics.EXTERNAL_WRENCH, raw[0][0])
+    python, wire = (BytesProcessor(model, config, fast=fast) for fast in (False, True))
+    for processor in (python, wire):
+        processor.handle(topics.EXTERNAL_WRENCH, raw[0][0])
     point_raw = [_bytes(m) for m in point_msgs]
     _row('one-point trajectory',
          _time([lambda m=m: proc.add_trajectory(m) for m in point_msgs]),
+         _time([lambda d=d: python.handle(topics.DESIRED_TRAJECTORY, d) for d in point_raw]),
          _time([lambda d=d: wire.handle(topics.DESIRED_TRAJECTORY, d) for d in point_raw]))
 
     chunks = max(n // 20, 60)
@@ -131,6 +138,8 @@ def main(n: int = 3000) -> None:
     chunk_raw = [_bytes(m) for m in chunk_msgs]
     _row('100-point chunk',
          _time([lambda m=m: proc.add_trajectory(m) for m in chunk_msgs], CHUNK),
+         _time([lambda d=d: python.handle(topics.DESIRED_TRAJECTORY, d) for d in chunk_raw],
+               CHUNK),
          _time([lambda d=d: wire.handle(topics.DESIRED_TRAJECTORY, d) for d in chunk_raw],
                CHUNK), 'us/point')
 

@@ -110,7 +110,7 @@ class MessageAdapter:
         outputs = None
         if out.published:
             outputs = self._builder.trajectory(out.stamp_ns, out.published_result(),
-                                                 out.published_time_from_start_ns())
+                                               out.published_time_from_start_ns())
         return TrajectoryMessageOutcome(**_fields(out), outputs=outputs)
 
     def _output_builder(self) -> OutputBuilder:
