@@ -27,7 +27,8 @@ the samples of its square root, per leg, is the predicted force error of the est
 that motion; divided by the noise sigma of the leg (``leg_sigma``), and the RMS of that
 over the legs, it is the figure the sweep's goal is stated in (validation RMS / sigma).
 ``predicted_error`` computes it, with the base parameters whose uncertainty makes most
-of it (the covariance's eigen-directions, by their share).
+of it: the largest eigen-direction of the predicted force variance (unit free), named by
+the parameters whose regressor columns carry the force along it.
 """
 
 from __future__ import annotations
@@ -57,8 +58,9 @@ class PredictedError:
 
     ``rms`` (5,) per leg, ``ratio`` (5,) that over the leg's noise sigma, ``overall``
     the RMS of the ratios, ``worst`` the largest (its leg ``worst_leg``, 1-based);
-    ``share`` the fraction of the predicted variance in the largest eigen-direction of
-    the covariance, ``names`` the base parameters that direction is mostly made of.
+    ``share`` the fraction of the predicted force variance along its largest direction
+    in parameter space, ``names`` the base parameters whose columns carry most of the
+    force along it (more than 5 % each, at most three).
     """
 
     samples: int
@@ -118,10 +120,9 @@ def predicted_error(result: IdentificationResult, model: Model, x: object, xd: o
     frames: Optional[np.ndarray] = (None if isinstance(frame, WrenchFrame)
                                     else np.asarray(frame, dtype=bool))
     values, vectors = np.linalg.eigh(result.cov)
-    values = np.clip(values, 0.0, None)
-    root = vectors * np.sqrt(values)  # cov = root root^T
-    var = np.zeros(NUM_LEGS)
-    along = np.zeros(values.shape[0])  # the variance in each eigen-direction
+    root = vectors * np.sqrt(np.clip(values, 0.0, None))  # cov = root root^T
+    r = root.shape[0]
+    gram = np.zeros((NUM_LEGS, r, r))  # per leg: the sum of y y^T over the samples
     for start in range(0, x.shape[0], _CHUNK):
         part = slice(start, start + _CHUNK)
         reg = regressor_batch(model, x[part], xd[part], xdd[part],
@@ -129,15 +130,21 @@ def predicted_error(result: IdentificationResult, model: Model, x: object, xd: o
                               moment_a[part] if loaded else None,
                               frame if frames is None else frames[part],
                               columns=result.base.independent)
-        proj = (reg.Y @ root) ** 2  # (5 n, r): each row's variance by direction
-        var += proj.sum(axis=1).reshape(-1, NUM_LEGS).sum(axis=0)
-        along += proj.sum(axis=0)
+        y = reg.Y.reshape(-1, NUM_LEGS, r)
+        gram += np.einsum('nki,nkj->kij', y, y)
+    # The predicted force variance, summed over the samples, is trace(root^T G root).
+    whitened = np.einsum('ia,kij,jb->kab', root, gram, root)
+    var = np.einsum('kaa->k', whitened)
     rms = np.sqrt(var / x.shape[0])
-    top = int(np.argmax(along))
-    weights = vectors[:, top] ** 2
-    named = tuple(result.names[j] for j in np.argsort(weights)[::-1][:_NAMED]
-                  if weights[j] > 0.05)
-    total = float(along.sum())
+    # Its largest direction (unit free: force variance), and the base parameters whose
+    # columns carry most of the force along it.
+    share_values, share_vectors = np.linalg.eigh(whitened.sum(axis=0))
+    total = float(share_values.clip(0.0).sum())
+    direction = root @ share_vectors[:, -1]
+    carried = direction ** 2 * np.einsum('kjj->j', gram)
+    carried = carried / carried.sum() if carried.sum() > 0.0 else carried
+    named = tuple(result.names[j] for j in np.argsort(carried)[::-1][:_NAMED]
+                  if carried[j] > 0.05)
     return PredictedError(int(x.shape[0]), tuple(rms.tolist()),
                           tuple((rms / result.leg_sigma).tolist()),
-                          float(along[top] / total) if total > 0.0 else 0.0, named)
+                          float(share_values[-1] / total) if total > 0.0 else 0.0, named)
