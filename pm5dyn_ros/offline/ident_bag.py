@@ -47,6 +47,7 @@ from pm5dyn_ros.ident.regressor import IdentificationError, IdentificationErrorC
 from pm5dyn_ros.offline.bagio import BagReader
 from pm5dyn_ros.offline.bagtopics import BagTopics
 from pm5dyn_ros.pipeline import DynamicsEngine, PipelineConfig
+from pm5dyn_ros.pipeline.compute import BatchOutcome
 from pm5dyn_ros.pipeline.pairing import ACCEL, POSE, Sample, TWIST
 from pm5dyn_ros.pipeline.topics import EXTERNAL_WRENCH, MEASURED_JOINT_STATE, MOTION_INPUTS
 from pm5dyn_ros.pipeline.wrench import WrenchBatch, WrenchLookup
@@ -286,15 +287,7 @@ def _from_positions(path: Path, model: Model, options: DataOptions, joints: _Joi
 def _from_motion(path: Path, options: DataOptions, processor: DynamicsEngine,
                  joints: _JointStates, samples: List[Sample], lookups: List[WrenchLookup],
                  counts: Dict[str, int]) -> IdentificationData:
-    dropped: Dict[str, int] = {}
-    if not samples:
-        raise IdentificationError(IdentificationErrorCode.TOO_FEW_SAMPLES,
-                                  f'{path}: no complete motion sample (pose, twist and '
-                                  'accel with one stamp)')
-    out = processor.process_samples(samples, lookups)
-    for rejection in out.rejections:
-        dropped[rejection.code] = dropped.get(rejection.code, 0) + 1
-    good = np.flatnonzero(out.good)
+    out, good, dropped = _accepted(path, processor, samples, lookups)
     stamps = out.times_ns[good]
     measured = np.array(joints.stamps, dtype=np.int64)
     order = np.argsort(measured, kind='stable')
@@ -310,18 +303,21 @@ def _from_motion(path: Path, options: DataOptions, processor: DynamicsEngine,
             f'{path}: no {MEASURED_JOINT_STATE} stamp within {options.config.sync_tolerance:g}'
             f' s of a motion sample (first motion stamp {stamps[0] / NS_PER_S:.9f} s, first '
             f'joint state {measured[0] / NS_PER_S:.9f} s); set --sync-tolerance')
-    rows = good[matched]
-    task = out.computed.task[rows]
-    wrench = WrenchBatch.of([lookups[i] for i in rows])
     effort = np.array(joints.effort)[order][nearest[matched]]
-    return IdentificationData(stamps[matched], task[:, 0:5], task[:, 5:10], task[:, 10:15],
-                              effort, wrench.force, wrench.moment, wrench.in_platform,
-                              dropped, counts, str(path))
+    return _samples(path, out, good[matched], lookups, effort, dropped, counts)
 
 
 def _planned(path: Path, processor: DynamicsEngine, samples: List[Sample],
              lookups: List[WrenchLookup], counts: Dict[str, int]) -> IdentificationData:
     """Return the accepted motion samples of a planned motion, f NaN (not measured)."""
+    out, good, dropped = _accepted(path, processor, samples, lookups)
+    return _samples(path, out, good, lookups, np.full((good.size, 5), np.nan), dropped,
+                    counts)
+
+
+def _accepted(path: Path, processor: DynamicsEngine, samples: List[Sample],
+              lookups: List[WrenchLookup]) -> Tuple[BatchOutcome, np.ndarray, Dict[str, int]]:
+    """Compute the paired samples by the node's rules: (outcome, accepted, dropped by code)."""
     if not samples:
         raise IdentificationError(IdentificationErrorCode.TOO_FEW_SAMPLES,
                                   f'{path}: no complete motion sample (pose, twist and '
@@ -330,12 +326,18 @@ def _planned(path: Path, processor: DynamicsEngine, samples: List[Sample],
     dropped: Dict[str, int] = {}
     for rejection in out.rejections:
         dropped[rejection.code] = dropped.get(rejection.code, 0) + 1
-    rows = np.flatnonzero(out.good)
+    return out, np.flatnonzero(out.good), dropped
+
+
+def _samples(path: Path, out: BatchOutcome, rows: np.ndarray, lookups: List[WrenchLookup],
+             f: np.ndarray, dropped: Dict[str, int], counts: Dict[str, int]
+             ) -> IdentificationData:
+    """Return the samples ``rows`` of ``out`` with their forces ``f`` and wrench."""
     task = out.computed.task[rows]
     wrench = WrenchBatch.of([lookups[i] for i in rows])
-    return IdentificationData(out.times_ns[rows], task[:, 0:5], task[:, 5:10],
-                              task[:, 10:15], np.full((rows.size, 5), np.nan), wrench.force,
-                              wrench.moment, wrench.in_platform, dropped, counts, str(path))
+    return IdentificationData(out.times_ns[rows], task[:, 0:5], task[:, 5:10], task[:, 10:15],
+                              f, wrench.force, wrench.moment, wrench.in_platform, dropped,
+                              counts, str(path))
 
 
 def _nearest(sorted_stamps: np.ndarray, stamps: np.ndarray) -> np.ndarray:

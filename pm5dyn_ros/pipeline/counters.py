@@ -29,6 +29,9 @@ from typing import Dict, List, Sequence, Tuple
 import numpy as np
 
 
+_SEQUENCES = (tuple, list)  # margins of these types have .index: no copy
+
+
 @dataclass
 class Counters:
     """Every count of the pipeline, plus the latest geometry and texts."""
@@ -86,9 +89,6 @@ class Counters:
     def snapshot(self) -> 'Counters':
         """Return an independent copy (the tables copied too)."""
         return copy.deepcopy(self)
-
-
-_SEQUENCES = (tuple, list)  # those with .index: no copy
 
 
 class TimingWindow:
