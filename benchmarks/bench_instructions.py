@@ -20,9 +20,11 @@ PYTHONHASHSEED=0, both set here), so use this to judge a change to the hot path:
 
     python3 benchmarks/bench_instructions.py [--samples 300]
 
-Each path runs twice in a child process, with 0 and with N samples after the same setup;
-the difference divided by N is the cost of one sample (of one 100-point chunk for the
-chunk paths, printed per point).
+Each path runs twice in a child process, with N/3 and with N samples after the same setup
+and with the garbage collector off; the difference divided by the 2N/3 samples between is
+the marginal cost of one sample (of one 100-point chunk for the chunk paths, printed per
+point). Counting from N/3 rather than 0 leaves out one-time costs (numpy's first call of a
+ufunc for a dtype), which moved a 0-to-N figure by up to 15 k instructions per sample.
 """
 
 import argparse
@@ -35,6 +37,7 @@ import tempfile
 
 #: Child program: setup, then ``n`` calls of one path. argv: path name, n, largest n.
 CHILD = r"""
+import gc
 import sys
 import numpy as np
 from pm5dyn_ros import paper
@@ -46,6 +49,7 @@ from pm5dyn_ros.offline.bagio import jazzy_typestore
 from pm5dyn_ros.pipeline import PipelineConfig
 from pm5dyn_ros.pipeline.bytes_processor import BytesProcessor
 path, n = sys.argv[1], int(sys.argv[2])
+gc.disable()  # a collection falls where the allocation count says: noise, not cost
 model = default_model()
 x, xd, xdd = paper.circle_trajectory(np.arange(405) / 1000.0)
 load = paper.LOAD_CASES['b']
@@ -119,9 +123,10 @@ def main() -> int:
                 ('point', 'one-point desired_trajectory message', 1),
                 ('core100', 'core inverse_dynamics_batch(100), per point', 100),
                 ('chunk', '100-point desired_trajectory, per point', 100)):
-            runs = n if points == 1 else max(n // 30, 2)
+            runs = n if points == 1 else max(n // 30, 3)
+            first = runs // 3
             cost = (count(path, runs, f.name, runs)
-                    - count(path, 0, f.name, runs)) / runs / points
+                    - count(path, first, f.name, runs)) / (runs - first) / points
             print(f'{label:46s} {cost / 1e3:8.1f} k instructions')
     finally:
         os.unlink(f.name)

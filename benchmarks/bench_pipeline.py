@@ -26,7 +26,9 @@ rules twice, timed per input in one run:
   answers what the lane declines and runs where no compiler built the lane).
 
 Three inputs: a three-topic sample (wrench, pose, twist, accel in; four outputs), a
-one-point desired_trajectory message (two outputs), and 100-point chunks (per point).
+one-point desired_trajectory message (two outputs), and 100-point chunks (per point). A
+second table times the bytes path with a drive limit set (never exceeded): the lane
+encodes and Python counts its results (docs/limits.md §5).
 Goals (docs/performance.md): three-topic <= 15 us p50, one point <= 12 us p50, chunk <= 1.5 us per
 point. Run: ``python3 benchmarks/bench_pipeline.py [samples]``. Not a test.
 """
@@ -39,7 +41,9 @@ import numpy as np
 from pm5dyn_ros import paper
 from pm5dyn_ros.codec.builders import task_messages, task_trajectory_message, wrench_message
 from pm5dyn_ros.codec.message_types import MessageTypes
-from pm5dyn_ros.core import default_model, kernel
+from pm5dyn_ros.core import (
+    default_model, kernel, Model, model_from_parameters, model_parameters,
+)
 from pm5dyn_ros.offline.bagio import jazzy_typestore
 from pm5dyn_ros.pipeline import MessageAdapter, PipelineConfig, topics
 from pm5dyn_ros.pipeline.bytes_processor import BytesProcessor
@@ -73,6 +77,39 @@ def _row(label: str, objects: np.ndarray, python: np.ndarray, wire: np.ndarray,
     goal = GOALS_US[label]
     print(f'| {label} | {o50:.2f} / {o99:.2f} | {p50:.2f} / {p99:.2f} | {w50:.2f} / {w99:.2f} '
           f'| {o50 / w50:.1f}x | {goal:g} {unit} p50: {"met" if w50 <= goal else "missed"} |')
+
+
+def _limited(model: Model) -> Model:
+    """Return ``model`` with a peak-force limit of 100 kN on every leg (never reached)."""
+    params = dict(model_parameters(model))
+    params['model.limits.peak_force'] = [100000.0]
+    return model_from_parameters(params)
+
+
+def _limits_table(model: Model, raw: List[tuple], point_raw: List[bytes]) -> None:
+    """Print the bytes paths' cost with a drive limit set; check that the lane answered."""
+    names = (topics.EXTERNAL_WRENCH,) + topics.MOTION_INPUTS
+    print('\nWith a drive limit set (`model.limits.peak_force` 100 kN, never reached):\n')
+    print('| input | bytes path, Python only (us) | bytes path (us) |')
+    print('|---|---|---|')
+    for label, config in (('three-topic sample', PipelineConfig()),
+                          ('one-point trajectory', PipelineConfig(wrench_timeout=1e6))):
+        costs = []
+        for fast in (False, True):
+            wire = BytesProcessor(_limited(model), config, fast=fast)
+            if label == 'three-topic sample':
+                calls = [lambda r=r: [wire.handle(nm, d) for nm, d in zip(names, r)]
+                         for r in raw]
+            else:
+                wire.handle(topics.EXTERNAL_WRENCH, raw[0][0])
+                calls = [lambda d=d: wire.handle(topics.DESIRED_TRAJECTORY, d)
+                         for d in point_raw]
+            costs.append(np.percentile(_time(calls), (50, 99)))
+            answered = wire.stats().lane_computed
+            if fast and wire.fast and answered != len(calls):
+                raise AssertionError(f'{label}: the lane answered {answered} of {len(calls)}')
+        (p50, p99), (w50, w99) = costs
+        print(f'| {label} | {p50:.2f} / {p99:.2f} | {w50:.2f} / {w99:.2f} |')
 
 
 def main(n: int = 3000) -> None:
@@ -142,6 +179,7 @@ def main(n: int = 3000) -> None:
                CHUNK),
          _time([lambda d=d: wire.handle(topics.DESIRED_TRAJECTORY, d) for d in chunk_raw],
                CHUNK), 'us/point')
+    _limits_table(model, raw, point_raw)
 
 
 if __name__ == '__main__':

@@ -33,8 +33,9 @@ from hypothesis import given, HealthCheck, settings, strategies as st
 import numpy as np
 from pm5dyn_ros import paper
 from pm5dyn_ros.codec import cdr
-from pm5dyn_ros.core import default_model
+from pm5dyn_ros.core import default_model, kernel
 from pm5dyn_ros.core.build import model_from_parameters
+from pm5dyn_ros.core.dynamics import solve_motions
 from pm5dyn_ros.core.kinematics import platform_rows_from_task
 from pm5dyn_ros.pipeline import lane, PipelineConfig, topics
 from pm5dyn_ros.pipeline.bytes_processor import BytesProcessor
@@ -150,6 +151,40 @@ def test_lane_answers_the_circle_with_the_python_bytes() -> None:
     assert stats.lane_computed == 100 + 9 + 100
     slow = pair.wires[False].stats()
     assert (slow.lane_decoded, slow.lane_computed) == (0, 0)
+
+
+def test_results_are_the_answered_rows_at_their_times() -> None:
+    """``Lane.results``: the times and kernel rows of the last answer, nothing otherwise."""
+    pieces = lane.make_lane(MODEL, PipelineConfig(), cdr.OutputEncoder(
+        PipelineConfig().joint_names, 'base'))
+    with pytest.raises(RuntimeError, match='not answered'):
+        pieces.results()
+    tfs = (np.arange(7) * 3_000_000).tolist()
+    stamp = 5 * NS + 17
+    load = (10.0, -20.0, 30.0, 1.0, -2.0, 3.0, 1.0)
+    assert pieces.decode(trajectory(stamp, ROWS[:7], tfs)[1]) is not None
+    with pytest.raises(RuntimeError, match='not answered'):
+        pieces.results()  # decoded, not yet computed
+    assert pieces.points(*load) is not None
+    times, rows = pieces.results()
+    motions = np.asarray(ROWS[:7], dtype=np.float64)
+    expected = solve_motions(MODEL, motions, np.tile(load, (7, 1)))[1]
+    assert np.frombuffer(times, dtype=np.int64).tolist() == [stamp + t for t in tfs]
+    assert np.array_equal(np.frombuffer(rows).reshape(7, kernel.OUTPUT_WIDTH), expected)
+    assert pieces.sample(-3 * NS, -1, tuple(ROWS[9]), load) is not None  # before 1970 too
+    times, rows = pieces.results()
+    assert np.frombuffer(times, dtype=np.int64).tolist() == [-3 * NS]
+    assert np.array_equal(np.frombuffer(rows), solve_motions(
+        MODEL, np.asarray([ROWS[9]], dtype=np.float64), np.array([load]))[1][0])
+    spun = list(ROWS[9])
+    spun[12] += 5.0  # a yaw rate the machine cannot follow: the yaw rule objects
+    assert pieces.sample(NS, -1, tuple(spun), load) is None
+    with pytest.raises(RuntimeError, match='not answered'):
+        pieces.results()
+    assert pieces.sample(NS, -1, tuple(ROWS[9]), load) is not None
+    assert pieces.decode(b'not a message') is None
+    with pytest.raises(RuntimeError, match='not answered'):
+        pieces.results()
 
 
 def test_reconfigure_rebuilds_the_lane() -> None:

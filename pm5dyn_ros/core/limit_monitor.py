@@ -92,21 +92,17 @@ class LimitMonitor:
         self.samples_over = 0
         self.counts: Dict[Tuple[Quantity, int], int] = {}
         self.worst: Dict[Tuple[Quantity, int], Violation] = {}
-        self._active = limits.active
+        #: True when some limit is set (otherwise ``sample`` / ``batch`` only count).
+        self.active = limits.active
         self._bounds = {q: tuple(limits.bound(q).tolist()) for q in Quantity}
         self._checked = [q for q in SAMPLE_QUANTITIES if limits.limited(q)]
         self._rms = StreamRms(limits.rms_window) if limits.limited(Quantity.RMS_FORCE) else None
-
-    @property
-    def active(self) -> bool:
-        """Return True when some limit is set (otherwise ``sample`` / ``batch`` only count)."""
-        return self._active
 
     def sample(self, stamp_ns: int, f: Sequence[float], ld: Sequence[float],
                ldd: Sequence[float]) -> int:
         """Count the flags of one computed sample, f, l̇, l̈ of 5 numbers; return its bits."""
         self.samples += 1
-        if not self._active:
+        if not self.active:
             return 0
         f, ld, ldd = _floats(f), _floats(ld), _floats(ldd)
         bits = 0
@@ -132,7 +128,7 @@ class LimitMonitor:
         """Count N samples (stamps (N,), f, l̇, l̈ (N, 5)); return their bits (N,)."""
         n = len(stamps_ns)
         self.samples += n
-        if not self._active or n == 0:
+        if not self.active or n == 0:
             return np.zeros(n, dtype=np.int64)
         u = utilisation(self.limits, f, ld, ldd)
         ratios = u.stacked()  # (N, 4, 5)

@@ -81,6 +81,11 @@ typedef struct {
   int64_t *tfs;
   /* what the lane answered: messages decoded and checked, messages computed and encoded */
   long long decoded, answered;
+  /* the results of the message last answered (Lane.results): how many rows (0: none),
+   * whether they are the decoded points (at stamp + tfs) or a sample at result_stamp */
+  Py_ssize_t result_n;
+  int result_points;
+  int64_t result_stamp;
 } Lane;
 
 static void lane_free_buffers(Lane *self) {
@@ -424,6 +429,7 @@ static PyObject *geometry(const Lane *self, const double *row) {
 static PyObject *lane_decode(Lane *self, PyObject *arg) {
   Py_buffer data;
   if (PyObject_GetBuffer(arg, &data, PyBUF_SIMPLE) < 0) return NULL;
+  self->result_n = 0;  /* the buffers are about to hold another message */
   int ok = decode_trajectory(self, (const unsigned char *)data.buf, data.len);
   PyBuffer_Release(&data);
   if (ok < 0) return NULL;
@@ -505,12 +511,14 @@ static PyObject *lane_points(Lane *self, PyObject *args) {
     PyErr_SetString(PyExc_RuntimeError, "Lane.points: no decoded message");
     return NULL;
   }
+  self->result_n = 0;
   for (Py_ssize_t k = 0; k < self->n; ++k)
     if (!solve_row(self, k, load)) Py_RETURN_NONE;
   PyObject *jt = put_trajectory(self, JT_HEAD);
   PyObject *ct = jt == NULL || jt == Py_None ? NULL : put_trajectory(self, CT_HEAD);
+  const Py_ssize_t n = self->n;
   PyObject *geo = ct == NULL || ct == Py_None
-      ? NULL : geometry(self, self->rows + (self->n - 1) * self->api->output_width);
+      ? NULL : geometry(self, self->rows + (n - 1) * self->api->output_width);
   self->n = 0;
   if (geo == NULL) {
     Py_XDECREF(jt);
@@ -519,6 +527,8 @@ static PyObject *lane_points(Lane *self, PyObject *args) {
     Py_RETURN_NONE;
   }
   ++self->answered;
+  self->result_n = n;
+  self->result_points = 1;
   return Py_BuildValue("NNN", jt, ct, geo);
 }
 
@@ -539,6 +549,7 @@ static PyObject *lane_sample(Lane *self, PyObject *args) {
     if (self->motion[i] == -1.0 && PyErr_Occurred()) return NULL;
   }
   self->n = 0;
+  self->result_n = 0;
   if (!solve_row(self, 0, load)) Py_RETURN_NONE;
   const double *row = self->rows;
   int ok = 1;
@@ -566,6 +577,9 @@ static PyObject *lane_sample(Lane *self, PyObject *args) {
     PyObject *geo = geometry(self, row);
     if (geo != NULL) {
       ++self->answered;
+      self->result_n = 1;
+      self->result_points = 0;
+      self->result_stamp = stamp;
       return Py_BuildValue("NNNNNN", out[0], out[1], out[2], out[3], out[4], geo);
     }
   } else if (!PyErr_Occurred()) {
@@ -574,6 +588,22 @@ static PyObject *lane_sample(Lane *self, PyObject *args) {
   }
   for (int i = 0; i < 5; ++i) Py_XDECREF(out[i]);
   return result;
+}
+
+/* (times_ns int64 bytes, result rows float64 bytes) of the message last answered. */
+static PyObject *lane_results(Lane *self, PyObject *Py_UNUSED(ignored)) {
+  const Py_ssize_t n = self->result_n, width = self->api->output_width;
+  if (n == 0) {
+    PyErr_SetString(PyExc_RuntimeError, "Lane.results: the last message was not answered");
+    return NULL;
+  }
+  PyObject *times = PyBytes_FromStringAndSize(NULL, n * (Py_ssize_t)sizeof(int64_t));
+  if (times == NULL) return NULL;
+  int64_t *t = (int64_t *)PyBytes_AS_STRING(times);
+  for (Py_ssize_t k = 0; k < n; ++k)
+    t[k] = self->result_points ? self->stamp + self->tfs[k] : self->result_stamp;
+  return Py_BuildValue("NN", times, PyBytes_FromStringAndSize(
+      (const char *)self->rows, n * width * (Py_ssize_t)sizeof(double)));
 }
 
 static PyMethodDef lane_methods[] = {
@@ -596,6 +626,12 @@ static PyMethodDef lane_methods[] = {
    "Compute one validated three-topic sample (motion: 19 floats; load: 7): (forces,\n"
    "joint_state, constraint_torque, scalar, joint_trajectory or None, (margins, cond)),\n"
    "or None when a sample rule objects. tfs_ns < 0: no joint_trajectory."},
+  {"results", (PyCFunction)lane_results, METH_NOARGS,
+   "results()\n--\n\n"
+   "The results of the message last answered (points or sample): (times_ns, rows),\n"
+   "bytes of N int64 sample times and of N result rows (kernel.OUTPUT_LAYOUT float64),\n"
+   "for counting the drive limits (compute.count_limits). RuntimeError if the last\n"
+   "points or sample call was not answered."},
   {NULL, NULL, 0, NULL}
 };
 

@@ -92,6 +92,7 @@ class BytesProcessor:
                                if config.publish_joint_trajectory else -1)
         self._lane_counts = self._lane_answers()
         self._lane = make_lane(model, config, self._encoder) if self._fast else None
+        self._lane_limits = model.limits.active  # the lane's answers are counted too
 
     def _lane_answers(self) -> Tuple[int, int]:
         """Return (decoded, answered): the messages the lanes so far answered (C counts)."""
@@ -235,6 +236,8 @@ class BytesProcessor:
                 out = None if load is None else lane.points(*load)
                 if out is not None:
                     hooks.observe_trajectory(first, second, last)
+                    if self._lane_limits:
+                        hooks.count_limits(*lane.results())
                     hooks.accepted_points(count, start, out[2])
                     return [(topics.JOINT_TRAJECTORY, out[0]),
                             (topics.CONSTRAINT_TORQUE_TRAJECTORY, out[1])]
@@ -257,6 +260,8 @@ class BytesProcessor:
             out = None if load is None else lane.sample(stamp, self._sample_tfs_ns, motion,
                                                         load)
             if out is not None:
+                if self._lane_limits:
+                    hooks.count_limits(*lane.results())
                 hooks.accepted_sample(start, out[5])
                 messages = [(topics.FORCES, out[0]), (topics.JOINT_STATE, out[1]),
                             (topics.CONSTRAINT_TORQUE, out[2]),

@@ -61,10 +61,9 @@ SMALL_BATCH = 16
 _new = tuple.__new__  # a NamedTuple of a tuple, without its __new__'s argument parsing
 
 
-@dataclass(slots=True)
-class Computed:
+class Computed(NamedTuple):
     """
-    N samples computed together.
+    N samples computed together (a NamedTuple: one is made per sample at 1 kHz).
 
     ``task`` (N, 17): x (5), xd (5), xdd (5), commanded yaw and yaw rate
     (``kinematics.task_rows_from_platform``); ``rows`` (N, 44): the core's result rows
@@ -101,7 +100,7 @@ class Computed:
 
 def compute(model: Model, motions: np.ndarray, wrenches: WrenchBatch) -> Computed:
     """Project and compute N validated motions (N, 19) under their external wrenches."""
-    return Computed(*solve_motions(model, motions, wrenches.loads))
+    return _new(Computed, solve_motions(model, motions, wrenches.loads))
 
 
 class Verdict(NamedTuple):
@@ -190,10 +189,9 @@ class SampleOutcome:
         return None if self.computed is None else self.computed.result_at(0)
 
 
-@dataclass(slots=True)
-class BatchOutcome:
+class BatchOutcome(NamedTuple):
     """
-    What became of N samples computed together.
+    What became of N samples computed together (a NamedTuple, as ``Computed``).
 
     ``good`` (N,) is True for the accepted samples (read only); the others are in
     ``rejections`` (each with its index, in index order).
@@ -211,26 +209,28 @@ class BatchOutcome:
         return self.computed.x
 
 
-def count_limits(limits: LimitMonitor, counters: Counters, computed: Computed,
+def count_limits(limits: LimitMonitor, counters: Counters, rows: np.ndarray,
                  times_ns: np.ndarray, published: Sequence[int]) -> None:
     """
     Count the ``published`` samples over a drive limit (docs/limits.md §5).
 
-    Fewer than ``SMALL_BATCH`` samples go one by one (``LimitMonitor.sample``, floats:
-    about 12 us each, where ``batch``'s numpy costs about 180 us for one); both share one
-    RMS state and count alike.
+    ``rows`` (N, 44) are the samples' result rows (``kernel.OUTPUT_LAYOUT``: the Python
+    path's ``Computed.rows`` or the fast lane's ``Lane.results``), ``times_ns`` (N,)
+    their times. Fewer than ``SMALL_BATCH`` samples go one by one
+    (``LimitMonitor.sample``, floats: about 12 us each, where ``batch``'s numpy costs
+    about 180 us for one); both share one RMS state and count alike.
     """
     if not limits.active or not len(published):
         return
     if len(published) < SMALL_BATCH:
         for i in published:
-            row = computed.rows[i].tolist()
+            row = rows[i].tolist()
             counters.samples_over_limits += limits.sample(
                 int(times_ns[i]), row[_F], row[_LD], row[_LDD]) != 0
         return
     keep = np.asarray(published)
-    rows = computed.rows[keep]
-    bits = limits.batch(np.asarray(times_ns)[keep], rows[:, _F], rows[:, _LD], rows[:, _LDD])
+    kept = rows[keep]
+    bits = limits.batch(np.asarray(times_ns)[keep], kept[:, _F], kept[:, _LD], kept[:, _LDD])
     counters.samples_over_limits += int(np.count_nonzero(bits))
 
 
@@ -249,7 +249,7 @@ def compute_batch(model: Model, config: PipelineConfig, counters: Counters,
     computed = compute(model, motions, wrenches)
     verdict = judge(model, config, computed, motions, names, refused)
     notices: Tuple[Notice, ...] = ()
-    expired = wrenches.expired_samples()
+    expired: Sequence[int] = wrenches.expired_samples
     if expired and refused:
         expired = [i for i in expired if i not in refused]
     if expired:
@@ -281,6 +281,6 @@ def compute_batch(model: Model, config: PipelineConfig, counters: Counters,
         if not int(r[_T_STATUS]) & MEANINGLESS:
             counters.note_geometry(r[_T_MARGIN], r[_T_COND])
     if limits is not None and limits.active:
-        count_limits(limits, counters, computed, times_ns, np.flatnonzero(good))
-    return BatchOutcome(times_ns, computed, good,
-                        tuple(bad[i] for i in sorted(bad)) if bad else (), notices)
+        count_limits(limits, counters, computed.rows, times_ns, np.flatnonzero(good))
+    return _new(BatchOutcome, (times_ns, computed, good,
+                               tuple(bad[i] for i in sorted(bad)) if bad else (), notices))

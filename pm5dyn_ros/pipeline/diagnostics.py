@@ -120,8 +120,7 @@ def diagnostic_values(stats: Counters) -> Tuple[Tuple[str, str], ...]:
     values: List[Tuple[str, str]] = [
         ('samples_computed', str(stats.computed)),
         ('dynamics_implementation', kernel.backend()),
-        ('fast_lane', 'off (drive limits are set)' if stats.limits
-         else 'on' if lane.available() else 'off'),
+        ('fast_lane', 'on' if lane.available() else 'off'),
         ('samples_dropped_incomplete', str(stats.dropped_incomplete)),
         ('samples_rejected', str(sum(stats.rejected.values()))),
     ]

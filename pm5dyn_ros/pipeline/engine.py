@@ -40,9 +40,9 @@ from typing import Any, Callable, Dict, Optional, Sequence, Tuple
 import numpy as np
 from pm5dyn_ros.codec.stamps import seconds_to_ns
 from pm5dyn_ros.codec.values import StampedValues, TrajectoryRows
-from pm5dyn_ros.core import Model, WrenchFrame
+from pm5dyn_ros.core import kernel, Model, WrenchFrame
 from pm5dyn_ros.core.limit_monitor import LimitMonitor
-from pm5dyn_ros.pipeline.compute import BatchOutcome, compute_batch, SampleOutcome
+from pm5dyn_ros.pipeline.compute import BatchOutcome, compute_batch, count_limits, SampleOutcome
 from pm5dyn_ros.pipeline.config import PipelineConfig
 from pm5dyn_ros.pipeline.counters import Counters, TimingWindow
 from pm5dyn_ros.pipeline.gaps import StampGaps
@@ -356,6 +356,21 @@ class LaneHooks:
     def sample_motion(self, sample: Sample) -> Optional[Tuple[float, ...]]:
         """Return the 19 checked numbers of a complete sample, None if a part is bad."""
         return None if self._engine._part_rejection(sample) is not None else _motion(sample)
+
+    def count_limits(self, times_ns: bytes, rows: bytes) -> None:
+        """
+        Count the drive limits of the samples or points the lane answered.
+
+        ``Lane.results``: the N times (int64 bytes) and result rows (float64 bytes,
+        ``kernel.OUTPUT_LAYOUT``) of its last answer, counted by ``compute.count_limits``
+        as the Python path counts its own (every one is published).
+        """
+        engine = self._engine
+        times = np.frombuffer(times_ns, dtype=np.int64)
+        n = len(times)
+        count_limits(engine._limits, engine._counters,
+                     np.frombuffer(rows, dtype=np.float64).reshape(n, kernel.OUTPUT_WIDTH),
+                     times, range(n))
 
     def accepted_points(self, count: int, start_ns: int,
                         geometry: Optional[Geometry] = None) -> None:

@@ -32,9 +32,13 @@ which every rule passes, in one or two C calls:
 * ``sample(stamp_ns, tfs_ns, motion, load)``: the same for one checked three-topic sample:
   the forces, joint_state, constraint_torque and scalar bytes, and the joint_trajectory
   bytes when ``tfs_ns >= 0``.
+* ``results()``: the times and result rows of the message last answered, as bytes (N
+  int64, N × 44 float64 in ``kernel.OUTPUT_LAYOUT``). With drive limits set, the caller
+  counts them (``compute.count_limits``, through ``engine.LaneHooks.count_limits``) as
+  the Python path counts its own results: the lane encodes, Python counts.
 
 None means "not the common case": nothing was changed, and the caller
-(``wire.BytesProcessor``) runs the Python path on the same input, which gives the named
+(``bytes_processor.BytesProcessor``) runs the Python path on the same input, which gives the named
 rejection, the warning, or the same answer. The counters are kept by the caller with the
 processor's own methods. So the lane changes no rule; it only skips the Python calls
 when no rule has anything to say. ``test/test_lane.py`` checks that the two paths give
@@ -104,13 +108,8 @@ def _piece(name: str, pattern: Pattern) -> Piece:
 
 
 def make_lane(model: Model, config: PipelineConfig, encoder: OutputEncoder) -> Any:
-    """
-    Return the ``_lane.Lane`` of a model, a config and its outputs (None: no lane).
-
-    None also when drive limits are set: the lane encodes its results in C, and the
-    limits are counted on the results (``compute.count_limits``) on the Python path.
-    """
-    if _LANE is None or len(encoder.joint_names) != 5 or model.limits.active:
+    """Return the ``_lane.Lane`` of a model, a config and its outputs (None: no lane)."""
+    if _LANE is None or len(encoder.joint_names) != 5:
         return None
     patterns: Dict[str, Pattern] = encoder.patterns()
     c = kernel.COLUMN

@@ -121,6 +121,6 @@ def compute_trajectory(model: Model, config: PipelineConfig, counters: Counters,
     else:
         published = tuple(range(n))
     if limits is not None:
-        count_limits(limits, counters, out.computed, times, published)
+        count_limits(limits, counters, out.computed.rows, times, published)
     return TrajectoryOutcome(stamp, tfs, out.computed, out.rejections, out.notices,
                              published, tuple(times.tolist()), x)

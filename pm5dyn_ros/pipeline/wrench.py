@@ -66,6 +66,7 @@ Load = Tuple[float, float, float, float, float, float, float]
 #: The load of a sample to which no wrench applies: zero, in the platform frame.
 NO_LOAD: Load = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
 _NONE_APPLIES = WrenchLookup(WrenchState.NONE)
+_FIRST = (0,)  # ``WrenchBatch.expired_samples`` of one expired sample
 _NONE, _EXPIRED = -1, -2  # ``WrenchTracker._applies``: no wrench, an expired one
 
 
@@ -80,26 +81,31 @@ class WrenchBatch(NamedTuple):
     The external wrench that applies to each of N samples (the rule's outcome).
 
     ``loads`` (N, 7) the kernel's loads (``load_of``; ``NO_LOAD`` where none applies),
-    ``lookups`` the N one-sample lookups they come from. The views ``force``, ``moment``
+    ``lookups`` the N one-sample lookups they come from, ``expired_samples`` the indices
+    of the samples whose latest wrench was too old (zero applied). The views ``force``, ``moment``
     (N, 3) and ``in_platform`` (N,) and the arrays ``expired`` (N,), ``wrench_stamp_ns``
     and ``age_ns`` read them; one sample costs one array.
     """
 
     loads: np.ndarray
     lookups: Tuple[WrenchLookup, ...]
+    expired_samples: Tuple[int, ...]
 
     @classmethod
     def of(cls, lookups: Sequence[WrenchLookup]) -> 'WrenchBatch':
         """Return the batch of N one-sample lookups (the replay collects them)."""
-        fresh = WrenchState.FRESH
+        fresh, gone = WrenchState.FRESH, WrenchState.EXPIRED
         if len(lookups) == 1:  # a live sample: no loop (a third of this call's cost)
             look = lookups[0]
-            return _new(cls, (np.array((load_of(look.wrench) if look.state is fresh
-                                        else NO_LOAD,)), (look,)))  # type: ignore[arg-type]
+            state = look.state
+            return _new(cls, (np.array((load_of(look.wrench) if state is fresh  # type: ignore
+                                        else NO_LOAD,)), (look,),
+                              _FIRST if state is gone else ()))
         loads = [load_of(look.wrench) if look.state is fresh  # type: ignore[arg-type]
                  else NO_LOAD for look in lookups]
         return _new(cls, (np.array(loads, dtype=np.float64) if loads
-                          else np.empty((0, len(NO_LOAD))), tuple(lookups)))
+                          else np.empty((0, len(NO_LOAD))), tuple(lookups),
+                          tuple(i for i, look in enumerate(lookups) if look.state is gone)))
 
     @property
     def force(self) -> np.ndarray:
@@ -116,26 +122,18 @@ class WrenchBatch(NamedTuple):
         """Return True (N,) where the wrench is in the platform frame (zero: as NO_LOAD)."""
         return self.loads[:, 6] != 0.0
 
-    def expired_samples(self) -> List[int]:
-        """Return the indices of the samples whose latest wrench was too old (zero applied)."""
-        gone = WrenchState.EXPIRED
-        lookups = self.lookups
-        if len(lookups) == 1:  # a live sample: no loop
-            return [0] if lookups[0].state is gone else []
-        return [i for i, look in enumerate(lookups) if look.state is gone]
-
     @property
     def expired(self) -> np.ndarray:
         """Return True (N,) where the latest wrench was too old (``expired_samples``)."""
         expired = np.zeros(len(self.lookups), dtype=bool)
-        expired[self.expired_samples()] = True
+        expired[list(self.expired_samples)] = True
         return expired
 
     @property
     def wrench_stamp_ns(self) -> np.ndarray:
         """Return the stamp (N,) of each expired wrench, for the warning (0 elsewhere)."""
         stamps = np.zeros(len(self.lookups), dtype=np.int64)
-        for i in self.expired_samples():
+        for i in self.expired_samples:
             stamps[i] = self.lookups[i].stamp_ns
         return stamps
 
