@@ -153,6 +153,35 @@ def test_lane_answers_the_circle_with_the_python_bytes() -> None:
     assert (slow.lane_decoded, slow.lane_computed) == (0, 0)
 
 
+def test_lane_answers_an_expired_wrench_with_zero_and_the_python_warning() -> None:
+    """A wrench too old at every stamp: the lane computes with zero, warns and counts alike."""
+    pair = Pair(PipelineConfig(wrench_timeout=0.01, publish_joint_trajectory=True))
+    stamps = (TIMES * NS).astype(np.int64).tolist()
+    events: List[Event] = [wrench(0)]
+    fresh = [trajectory(stamps[i], ROWS[i], [0]) for i in range(5)]  # 0..4 ms: fresh
+    chunks = [trajectory(stamps[8], ROWS[8:12], stamps[:4]),    # 8..11 ms: fresh to expired
+              trajectory(stamps[20], ROWS[20:24], stamps[:4])]  # 20..23 ms: expired
+    ones = [trajectory(stamps[i], ROWS[i], [0]) for i in range(30, 40)]
+    mixed = [wrench(stamps[52]), trajectory(stamps[50], ROWS[50:54], stamps[:4])]  # 50, 51
+    events += fresh + chunks + ones + mixed
+    for i in range(100, 150):
+        events += sample(stamps[i], ROWS[i])
+    events.append(wrench(stamps[200]))  # a new wrench: fresh again, no warning
+    events += sample(stamps[201], ROWS[201])
+    outputs = pair.feed(events)
+    assert all(len(out) == 2 for out in outputs[1:18] + outputs[19:20])  # all published
+    fast, slow = pair.wires[True].stats(), pair.wires[False].stats()
+    # point 11 of the first chunk (10 ms is not older than 0.01 s), points 50 and 51
+    assert fast.wrench_expired == 1 + 4 + 10 + 2 + 50
+    warnings = [text for level, text in pair.logs[True] if 'wrench_timeout' in text]
+    assert len(warnings) == 1 + 1 + 10 + 1 + 50  # one per message or sample, as in Python
+    assert warnings[0] == pair.logs[False][0][1] and '(stamp 0 ns)' in warnings[0]
+    assert 'older than the sample (stamp 20000000 ns)' in warnings[1]  # the chunk's first
+    # the lane answered all but the two chunks with fresh and expired points (Python's)
+    assert fast.lane_computed == 5 + 1 + 10 + 50 + 1
+    assert slow.lane_computed == 0
+
+
 def test_results_are_the_answered_rows_at_their_times() -> None:
     """``Lane.results``: the times and kernel rows of the last answer, nothing otherwise."""
     pieces = lane.make_lane(MODEL, PipelineConfig(), cdr.OutputEncoder(

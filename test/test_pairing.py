@@ -220,3 +220,37 @@ def test_lookup_of_many_stamps_equals_one_at_a_time():
             if look.state is WrenchState.EXPIRED:
                 assert batch.wrench_stamp_ns[i] == look.stamp_ns
                 assert batch.age_ns[i] == look.age_ns
+
+
+def test_uniform_and_expired_windows_follow_take_at_every_stamp():
+    """take_uniform gives a load and take_expired a lookup only when take agrees at each stamp."""
+    wrenches = {t: AppliedWrench(WrenchFrame.PLATFORM, (float(t), 0.0, 0.0), (0.0, 0.0, 1.0))
+                for t in (10, 20, 30, 55)}
+
+    def tracker(timeout):
+        tr = WrenchTracker(timeout_ns=timeout)
+        for t, w in wrenches.items():
+            tr.add(t, w)
+        return tr
+
+    seen = {'uniform': 0, 'expired': 0, 'neither': 0}
+    for timeout in (0, 3, 15, 1000):
+        for first in range(0, 70, 3):
+            for last in (first, first + 2, first + 9, first + 30):
+                looks = [tracker(timeout).take(t) for t in range(first, last + 1)]
+                load = tracker(timeout).take_uniform(first, last)
+                expired = tracker(timeout).take_expired(first, last)
+                if load is not None:
+                    seen['uniform'] += 1
+                    assert all(look.state is not WrenchState.EXPIRED
+                               and look.wrench == looks[0].wrench for look in looks)
+                    assert expired is None  # a window is one or the other, never both
+                elif expired is not None:
+                    seen['expired'] += 1
+                    assert all(look.state is WrenchState.EXPIRED
+                               and look.stamp_ns == expired.stamp_ns for look in looks)
+                    assert expired == looks[0]
+                else:
+                    seen['neither'] += 1
+                    assert len({(look.state, look.stamp_ns) for look in looks}) > 1
+    assert min(seen.values()) > 10, seen  # every kind of window was tried

@@ -25,7 +25,9 @@ out; the benchmarks time it; the replay uses its batch form (``pair``, ``store_w
 A desired_trajectory message, each part of a three-topic sample and a completed sample
 first try the fast lane (``lane``): when every rule passes it gives the same bytes in one
 C call, and the engine counts the result through ``engine.LaneHooks``; otherwise the
-Python path runs on the same input.
+Python path runs on the same input. A sample or message whose one wrench has expired at
+every stamp is the lane's too: it computes with zero, and the hooks count and word the
+warning as the Python path does.
 """
 
 from __future__ import annotations
@@ -44,7 +46,7 @@ from pm5dyn_ros.pipeline.engine import DynamicsEngine
 from pm5dyn_ros.pipeline.lane import make_lane
 from pm5dyn_ros.pipeline.pairing import ACCEL, POSE, Sample, TWIST
 from pm5dyn_ros.pipeline.trajectory import TrajectoryOutcome
-from pm5dyn_ros.pipeline.wrench import WrenchLookup
+from pm5dyn_ros.pipeline.wrench import NO_LOAD, WrenchLookup
 
 #: ``log`` levels.
 WARN, ERROR = 1, 2
@@ -233,9 +235,15 @@ class BytesProcessor:
                 count, first, second, last = decoded
                 hooks = self._hooks
                 load = hooks.uniform_load(first, last)
+                expired = None
+                if load is None:  # the one wrench too old at every point: zero, warned
+                    expired = hooks.expired_lookup(first, last)
+                    load = None if expired is None else NO_LOAD
                 out = None if load is None else lane.points(*load)
                 if out is not None:
                     hooks.observe_trajectory(first, second, last)
+                    if expired is not None:
+                        self._log(WARN, hooks.count_expired(expired, first, count))
                     if self._lane_limits:
                         hooks.count_limits(*lane.results())
                     hooks.accepted_points(count, start, out[2])
@@ -257,9 +265,15 @@ class BytesProcessor:
             motion = hooks.sample_motion(sample)
             stamp = sample.stamp_ns
             load = None if motion is None else hooks.uniform_load(stamp, stamp)
+            expired = None
+            if load is None and motion is not None:  # the wrench is too old: zero, warned
+                expired = hooks.expired_lookup(stamp, stamp)
+                load = None if expired is None else NO_LOAD
             out = None if load is None else lane.sample(stamp, self._sample_tfs_ns, motion,
                                                         load)
             if out is not None:
+                if expired is not None:
+                    self._log(WARN, hooks.count_expired(expired, stamp, 1))
                 if self._lane_limits:
                     hooks.count_limits(*lane.results())
                 hooks.accepted_sample(start, out[5])

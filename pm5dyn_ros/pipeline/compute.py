@@ -41,7 +41,7 @@ from pm5dyn_ros.pipeline.rules import (
     euler_defined, euler_rejection, FieldNames, Notice, Rejection, status_rejection,
     yaw_disagrees, yaw_text,
 )
-from pm5dyn_ros.pipeline.wrench import WrenchBatch
+from pm5dyn_ros.pipeline.wrench import WrenchBatch, WrenchLookup
 
 _STATUS = kernel.COLUMN['status']
 _GAMMA, _GAMMA_D = kernel.COLUMN['gamma'], kernel.COLUMN['gamma_d']
@@ -159,12 +159,19 @@ def warn(counters: Counters, code: str, message: str) -> Notice:
     return Notice(code, message)
 
 
-def expired_notice(counters: Counters, config: PipelineConfig, stamp_ns: int,
-                   wrench_stamp_ns: int, age_ns: int) -> Notice:
-    """Return the warning of a sample whose latest external wrench is too old."""
+def expired_notice(counters: Counters, config: PipelineConfig, count: int, stamp_ns: int,
+                   first: WrenchLookup) -> Notice:
+    """
+    Count ``count`` samples whose latest external wrench is too old; return one warning.
+
+    The warning names the first of them, stamped ``stamp_ns``, and its lookup ``first``
+    (the expired wrench's stamp and age). One per batch or message: the Python path's
+    ``compute_batch`` and the fast lane's answers (``LaneHooks.count_expired``) warn alike.
+    """
+    counters.wrench_expired += count
     return warn(counters, 'wrench_expired', (
-        f'external_wrench: the latest wrench (stamp {wrench_stamp_ns} ns) is '
-        f'{age_ns / NS_PER_S:.6g} s older than the sample (stamp {stamp_ns} ns), '
+        f'external_wrench: the latest wrench (stamp {first.stamp_ns} ns) is '
+        f'{first.age_ns / NS_PER_S:.6g} s older than the sample (stamp {stamp_ns} ns), '
         f'more than wrench_timeout {config.wrench_timeout:g} s: zero wrench applied'))
 
 
@@ -253,10 +260,8 @@ def compute_batch(model: Model, config: PipelineConfig, counters: Counters,
     if expired and refused:
         expired = [i for i in expired if i not in refused]
     if expired:
-        counters.wrench_expired += len(expired)
-        first = wrenches.lookups[expired[0]]
-        notices = (expired_notice(counters, config, int(times_ns[expired[0]]),
-                                  first.stamp_ns, first.age_ns),)
+        notices = (expired_notice(counters, config, len(expired), int(times_ns[expired[0]]),
+                                  wrenches.lookups[expired[0]]),)
     if verdict.yaw_disagreements:
         notices += tuple(warn(counters, 'yaw_disagreement', text)
                          for _, text in verdict.yaw_disagreements)

@@ -28,8 +28,8 @@ rules on many samples in one kernel call. What comes out are results, never mess
 The fast lane (``lane``) reaches the engine through one internal interface,
 ``LaneHooks`` (``lane_hooks``): each hook is a step the Python path takes too (pairing a
 checked part, storing a checked wrench, the missing-message count and the wrench rule of
-a message, counting an accepted sample or message), so a message the lane answers is
-counted exactly as one the Python path answers.
+a message, the expired-wrench warning, counting an accepted sample or message), so a
+message the lane answers is counted exactly as one the Python path answers.
 """
 
 from __future__ import annotations
@@ -42,7 +42,9 @@ from pm5dyn_ros.codec.stamps import seconds_to_ns
 from pm5dyn_ros.codec.values import StampedValues, TrajectoryRows
 from pm5dyn_ros.core import kernel, Model, WrenchFrame
 from pm5dyn_ros.core.limit_monitor import LimitMonitor
-from pm5dyn_ros.pipeline.compute import BatchOutcome, compute_batch, count_limits, SampleOutcome
+from pm5dyn_ros.pipeline.compute import (
+    BatchOutcome, compute_batch, count_limits, expired_notice, SampleOutcome,
+)
 from pm5dyn_ros.pipeline.config import PipelineConfig
 from pm5dyn_ros.pipeline.counters import Counters, TimingWindow
 from pm5dyn_ros.pipeline.gaps import StampGaps
@@ -317,6 +319,10 @@ class LaneHooks:
         #: (``WrenchTracker.take_uniform``: the engine keeps one tracker for good).
         self.uniform_load: Callable[[int, int], Optional[Load]] = \
             engine._wrenches.take_uniform
+        #: (first_ns, last_ns) -> the expired wrench's lookup when zero applies to every
+        #: stamp in between for its age (``WrenchTracker.take_expired``), else None.
+        self.expired_lookup: Callable[[int, int], Optional[WrenchLookup]] = \
+            engine._wrenches.take_expired
 
     def pair_checked(self, kind: str, stamp_ns: int, frame_id: str,
                      item: Any) -> Optional[Sample]:
@@ -356,6 +362,17 @@ class LaneHooks:
     def sample_motion(self, sample: Sample) -> Optional[Tuple[float, ...]]:
         """Return the 19 checked numbers of a complete sample, None if a part is bad."""
         return None if self._engine._part_rejection(sample) is not None else _motion(sample)
+
+    def count_expired(self, first: WrenchLookup, stamp_ns: int, count: int) -> str:
+        """
+        Count a lane answer of ``count`` samples computed with zero for an expired wrench.
+
+        ``first`` is ``expired_lookup``'s lookup at the first stamp, ``stamp_ns``; returns
+        the warning's text, counted as ``compute_batch`` counts it (``expired_notice``).
+        """
+        engine = self._engine
+        return expired_notice(engine._counters, engine._config, count, stamp_ns,
+                              first).message
 
     def count_limits(self, times_ns: bytes, rows: bytes) -> None:
         """

@@ -253,6 +253,22 @@ class WrenchTracker:
         self._forget(index)
         return NO_LOAD if which == _NONE else load_of(self._wrenches[0])
 
+    def take_expired(self, first_ns: int, last_ns: int) -> Optional[WrenchLookup]:
+        """
+        Return the lookup at ``first_ns`` when the wrench has expired at every stamp.
+
+        ``take``'s rule for the stamps of one message where ``take_uniform`` gave None:
+        when the wrench that applies at ``first_ns`` has expired there and no other is
+        stamped up to ``last_ns``, it is the latest one at every stamp in between and
+        older than the timeout at each, so zero applies to all of them (the caller
+        warns). None otherwise. Forgets as ``take(first_ns)``.
+        """
+        look = self.take(first_ns)  # the one that applies is now the first one kept
+        if look.state is not WrenchState.EXPIRED:
+            return None
+        stamps = self._stamps
+        return look if len(stamps) < 2 or stamps[1] > last_ns else None
+
     def _forget(self, index: int) -> None:
         """Forget the wrenches before the one at ``index - 1`` (``bisect_right`` of a stamp)."""
         if index > 1:
