@@ -76,16 +76,19 @@ elif path in ('point', 'chunk'):
     wire.handle(topics.EXTERNAL_WRENCH, wrench)
     for msg in msgs[:n + 1]:  # the first one warms up (lazy imports, caches) in both runs
         wire.handle(topics.DESIRED_TRAJECTORY, msg)
-else:
+else:  # 'pipeline': a wrench with every sample; 'expired': one at 0 s, too old from 10 ms
+    expired = path == 'expired'
     names = (topics.EXTERNAL_WRENCH,) + topics.MOTION_INPUTS
     msgs = [(raw(wrench_message(types, i * 10**6, 'platform', load.force, load.moment)),)
             + tuple(map(raw, task_messages(types, model, i * 10**6, 'base', x[i], xd[i],
                                            xdd[i])))
             for i in range(305)]
-    wire = BytesProcessor(model, PipelineConfig())
-    for sample in msgs[:n]:
+    wire = BytesProcessor(model, PipelineConfig(wrench_timeout=0.01) if expired
+                          else PipelineConfig(), log=lambda level, text: None)
+    for i, sample in enumerate(msgs[:n]):
         for name, data in zip(names, sample):
-            wire.handle(name, data)
+            if not (expired and i and name == topics.EXTERNAL_WRENCH):
+                wire.handle(name, data)
 """
 
 
@@ -120,6 +123,7 @@ def main() -> int:
         for path, label, points in (
                 ('core', 'core inverse_dynamics, one sample', 1),
                 ('pipeline', 'node path, bytes in -> bytes out', 1),
+                ('expired', 'node path, the wrench expired (zero, warned)', 1),
                 ('point', 'one-point desired_trajectory message', 1),
                 ('core100', 'core inverse_dynamics_batch(100), per point', 100),
                 ('chunk', '100-point desired_trajectory, per point', 100)):

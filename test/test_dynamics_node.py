@@ -14,6 +14,8 @@
 """
 The live node under rclpy: outputs equal the core, runtime parameter changes.
 
+The outputs are checked with a wrench and after it expired (zero load, counted).
+
 Skips where rclpy is missing. DDS discovery is restricted to this host.
 """
 
@@ -67,21 +69,44 @@ def _spin_until(executor, predicate, timeout=10.0):
     return predicate()
 
 
+class SampleTopics:
+    """A client's publishers of the three-topic inputs and its subscriptions to the outputs."""
+
+    def __init__(self, client, executor, types):
+        self.executor = executor
+        self.types = types
+        self.pubs = {name: client.create_publisher(cls, name, QOS) for name, cls in (
+            ('desired_pose', types.PoseStamped), ('desired_twist', types.TwistStamped),
+            ('desired_accel', types.AccelStamped), ('external_wrench', types.WrenchStamped))}
+        self.forces, self.states, self.scalars = [], [], []
+        for cls, name, into in ((types.Float64MultiArray, 'feedforward/forces', self.forces),
+                                (types.JointState, 'feedforward/joint_state', self.states),
+                                (types.Float64, 'feedforward/upu_constraint_torque_scalar',
+                                 self.scalars)):
+            client.create_subscription(cls, name, into.append, QOS)
+        assert _spin_until(executor, lambda: all(p.get_subscription_count()
+                                                 for p in self.pubs.values()))
+
+    def wrench(self, stamp, load):
+        """Publish an external wrench in the platform frame."""
+        self.pubs['external_wrench'].publish(wrench_message(
+            self.types, stamp, 'platform', load.force, load.moment))
+        self.executor.spin_once(timeout_sec=0.01)
+
+    def sample(self, model, stamp, x, xd, xdd):
+        """Publish one sample's pose, twist and accel; wait for its three outputs."""
+        pose, twist, accel = task_messages(self.types, model, stamp, 'base', x, xd, xdd)
+        for name, msg in (('desired_pose', pose), ('desired_twist', twist),
+                          ('desired_accel', accel)):
+            self.pubs[name].publish(msg)
+        i = len(self.states)
+        assert _spin_until(self.executor, lambda: len(self.states) > i
+                           and len(self.forces) > i and len(self.scalars) > i)
+
+
 def test_paper_samples_give_core_forces(ros):
     node, client, executor = ros
-    types = MessageTypes.from_ros()
-    pubs = {name: client.create_publisher(cls, name, QOS) for name, cls in (
-        ('desired_pose', types.PoseStamped), ('desired_twist', types.TwistStamped),
-        ('desired_accel', types.AccelStamped), ('external_wrench', types.WrenchStamped))}
-    forces, states, scalars = [], [], []
-    client.create_subscription(types.Float64MultiArray, 'feedforward/forces', forces.append,
-                               QOS)
-    client.create_subscription(types.JointState, 'feedforward/joint_state', states.append,
-                               QOS)
-    client.create_subscription(types.Float64, 'feedforward/upu_constraint_torque_scalar',
-                               scalars.append, QOS)
-    assert _spin_until(executor, lambda: all(p.get_subscription_count() for p in
-                                             pubs.values()))
+    io = SampleTopics(client, executor, MessageTypes.from_ros())
     times = paper.sample_times(4.0)[:5]
     x, xd, xdd = paper.circle_trajectory(times)
     load = paper.LOAD_CASES['b']
@@ -91,22 +116,37 @@ def test_paper_samples_give_core_forces(ros):
                                  np.tile(load.moment, (n, 1)), WrenchFrame.PLATFORM)
     for i, t in enumerate(times):
         stamp = 1_000_000_000 + int(round(t * 1e9))
-        pubs['external_wrench'].publish(wrench_message(types, stamp, 'platform', load.force,
-                                                       load.moment))
-        executor.spin_once(timeout_sec=0.01)
-        pose, twist, accel = task_messages(types, model, stamp, 'base', x[i], xd[i], xdd[i])
-        pubs['desired_pose'].publish(pose)
-        pubs['desired_twist'].publish(twist)
-        pubs['desired_accel'].publish(accel)
-        assert _spin_until(executor, lambda: len(states) > i and len(forces) > i
-                           and len(scalars) > i)
+        io.wrench(stamp, load)
+        io.sample(model, stamp, x[i], xd[i], xdd[i])
     for i in range(n):
-        np.testing.assert_allclose(forces[i].data, ref.f[i], rtol=1e-9, atol=1e-9)
-        np.testing.assert_allclose(states[i].position, ref.l[i], rtol=1e-12)
-        assert stamp_to_ns(states[i].header.stamp) == 1_000_000_000 + int(
+        np.testing.assert_allclose(io.forces[i].data, ref.f[i], rtol=1e-9, atol=1e-9)
+        np.testing.assert_allclose(io.states[i].position, ref.l[i], rtol=1e-12)
+        assert stamp_to_ns(io.states[i].header.stamp) == 1_000_000_000 + int(
             round(times[i] * 1e9))
-        assert scalars[i].data == pytest.approx(ref.tau_c[i], abs=1e-9)
+        assert io.scalars[i].data == pytest.approx(ref.tau_c[i], abs=1e-9)
     assert node.processor.stats().computed == n
+
+
+def test_an_expired_wrench_gives_unloaded_forces_and_is_counted(ros):
+    """One wrench, then samples later than wrench_timeout (0.1 s): zero load, each counted."""
+    node, client, executor = ros
+    io = SampleTopics(client, executor, MessageTypes.from_ros())
+    times = paper.sample_times(4.0)[:5]
+    x, xd, xdd = paper.circle_trajectory(times)
+    model = default_model()
+    n = len(times)
+    zero = np.zeros((n, 3))
+    ref = inverse_dynamics_batch(model, x, xd, xdd, zero, zero, WrenchFrame.PLATFORM)
+    io.wrench(1_000_000_000, paper.LOAD_CASES['b'])
+    for i, t in enumerate(times):
+        io.sample(model, 1_200_000_000 + int(round(t * 1e9)), x[i], xd[i], xdd[i])
+    for i in range(n):
+        np.testing.assert_allclose(io.forces[i].data, ref.f[i], rtol=1e-9, atol=1e-9)
+    stats = node.processor.stats()
+    assert (stats.computed, stats.wrench_expired) == (n, n)
+    assert stats.last_warning.startswith('external_wrench: the latest wrench (stamp '
+                                         '1000000000 ns)')
+    assert stats.lane_computed == (n if node.processor.fast else 0)
 
 
 def test_runtime_parameter_change_accepted_and_refused(ros):
