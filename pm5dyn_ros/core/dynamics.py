@@ -25,7 +25,7 @@ follows from the platform's own equilibrium (docs/model.md §6).
 kernel when it is built (``kernel``; ``_kernel.c`` transcribes ``_solve``), else ``_solve``
 on Python floats or numpy arrays; both give the same result rows (``kernel.OUTPUT_LAYOUT``).
 
-Why one module of ~570 lines: ``_solve`` is the documented reference of the whole
+Why one module of ~600 lines: ``_solve`` is the documented reference of the whole
 derivation (the bodies' wrenches, eqs. 31-45, the virtual-power balance, eqs. 49-50, and
 the constraint torque) and is read, and transcribed to C, top to bottom; the entry points
 around it are short. The result type and its Status flags are in ``result``.
