@@ -27,12 +27,12 @@ import argparse
 from collections import Counter
 import sys
 from typing import List, Tuple
-import xml.etree.ElementTree as ET
+from xml.etree import ElementTree
 
 
 def counts(path: str) -> Tuple[Counter, Counter, List[str]]:
     """Return (cases per test module, launch tests per module, skip reasons) of a JUnit XML."""
-    root = ET.parse(path).getroot()
+    root = ElementTree.parse(path).getroot()
     cases = list(root.iter('testcase'))
     modules: Counter = Counter()
     launch: Counter = Counter()

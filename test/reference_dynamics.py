@@ -436,12 +436,12 @@ def _perp_basis(a: np.ndarray) -> np.ndarray:
 
 
 def reference_inverse_dynamics(model: Dict[str, Any], x: ArrayLike, xd: ArrayLike,
-                               xdd: ArrayLike, force_B: ArrayLike = (0.0, 0.0, 0.0),
-                               moment_B: ArrayLike = (0.0, 0.0, 0.0)) -> Dict[str, Any]:
+                               xdd: ArrayLike, force_b: ArrayLike = (0.0, 0.0, 0.0),
+                               moment_b: ArrayLike = (0.0, 0.0, 0.0)) -> Dict[str, Any]:
     """
     Inverse dynamics of one sample by Newton-Euler of every body (docs/model.md §4-6).
 
-    ``force_B`` / ``moment_B``: external wrench on the platform in {B}, moment about O_B.
+    ``force_b`` / ``moment_b``: external wrench on the platform in {B}, moment about O_B.
     """
     kin = reference_kinematics(model, x, xd, xdd)
     g = model['g']
@@ -513,8 +513,8 @@ def reference_inverse_dynamics(model: Dict[str, Any], x: ArrayLike, xd: ArrayLik
         fin = b['m'] * (b['a'] - g)             # inertial force minus gravity
         rhs[i:i + 3] += fin
         rhs[i + 3:i + 6] += cross3(b['c'], fin) + b['hdot']
-    f_ext = rot @ np.asarray(force_B, dtype=float)
-    m_ext = rot @ np.asarray(moment_B, dtype=float)   # about O_B
+    f_ext = rot @ np.asarray(force_b, dtype=float)
+    m_ext = rot @ np.asarray(moment_b, dtype=float)   # about O_B
     rhs[0:3] -= f_ext
     rhs[3:6] -= cross3(p, f_ext) + m_ext
 

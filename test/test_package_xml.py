@@ -17,7 +17,7 @@ import ast
 import os
 import re
 import sys
-import xml.etree.ElementTree as ET
+from xml.etree import ElementTree
 
 ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), '..')
 #: Python top-level module -> rosdep key. ``None``: not a rosdep key (installed with pip).
@@ -66,7 +66,7 @@ def _imports(folder: str) -> set:
 
 def _declared(tags: tuple) -> set:
     """Return the package.xml dependency keys of the given tags."""
-    root = ET.parse(os.path.join(ROOT, 'package.xml')).getroot()
+    root = ElementTree.parse(os.path.join(ROOT, 'package.xml')).getroot()
     return {e.text.strip() for tag in tags for e in root.iter(tag)}
 
 
