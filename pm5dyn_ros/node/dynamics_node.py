@@ -18,7 +18,8 @@ A thin rclpy shell around ``pipeline.BytesProcessor``. It declares the parameter
 (``node.parameters``, from the two tables), subscribes to the inputs as serialized bytes
 and publishes the serialized outputs the processor returns (``codec.cdr``; the
 bytes equal what rclpy would serialize), so rclpy builds no message objects on the 1 kHz
-path. Rejections and warnings are logged, throttled; lost input messages (the
+path. Rejections and warnings are logged, throttled before rclpy is called
+(``node.throttled_log``: rclpy's own throttle costs ~290 us a call); lost input messages (the
 middleware's ``message_lost`` event) are counted and logged; ``/diagnostics`` is
 published every ``diagnostics_period``. See docs/node.md.
 
@@ -37,6 +38,7 @@ from pm5dyn_ros.core import kernel, model_from_parameters, MODEL_PARAMETERS, Mod
 from pm5dyn_ros.core.errors import ParameterError
 from pm5dyn_ros.node.parameters import accept_integers, declare
 from pm5dyn_ros.node.run import run
+from pm5dyn_ros.node.throttled_log import ThrottledLog
 from pm5dyn_ros.pipeline import (
     apply_parameter_changes, BytesProcessor, ConfigError, NODE_PARAMETERS, PipelineConfig, topics,
 )
@@ -72,6 +74,7 @@ class DynamicsNode(Node):
             self, MODEL_PARAMETERS, ModelError, 'the whole model is re-validated on change'))
         config = PipelineConfig().updated(declare(self, NODE_PARAMETERS, ConfigError))
         accept_integers(self, MODEL_PARAMETERS, NODE_PARAMETERS)
+        self._throttled = ThrottledLog(self.get_logger(), THROTTLE_S)
         self._wire = BytesProcessor(model, config, self._log)
         self._types = MessageTypes.from_ros()
         self._reporter = DiagnosticsReporter()
@@ -108,14 +111,13 @@ class DynamicsNode(Node):
             self._pub[name].publish(raw)
 
     def _log(self, level: int, text: str) -> None:
-        log = self.get_logger()
-        (log.error if level == ERROR else log.warning)(text, throttle_duration_sec=THROTTLE_S)
+        log = self._throttled  # one line a second per level, as one rclpy call site gave
+        (log.error if level == ERROR else log.warning)(level, text)
 
     def _on_lost(self, topic: str, info: QoSMessageLostInfo) -> None:
         self.processor.count_lost(topic, int(info.total_count_change))
-        self.get_logger().warning(f'{topic}: {info.total_count_change} message(s) lost by the '
-                                  f'middleware ({info.total_count} in total)',
-                                  throttle_duration_sec=THROTTLE_S)
+        self._throttled.warning('lost', f'{topic}: {info.total_count_change} message(s) lost '
+                                f'by the middleware ({info.total_count} in total)')
 
     def _publish_diagnostics(self) -> None:
         report = self._reporter.report(self.processor.stats())

@@ -45,6 +45,7 @@ from pm5dyn_ros.core.monitor_config import (
 from pm5dyn_ros.core.monitor_live import LiveMonitor, LiveSample, MISSING_FIELDS, MISSING_JOINTS
 from pm5dyn_ros.node.parameters import accept_integers, declare
 from pm5dyn_ros.node.run import run
+from pm5dyn_ros.node.throttled_log import ThrottledLog
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
@@ -60,6 +61,7 @@ class MonitorNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         """Declare the parameters, build the monitor and wire the topics."""
         super().__init__('monitor_node', **kwargs)
+        self._throttled = ThrottledLog(self.get_logger(), THROTTLE_S)
         declared = model_from_parameters(declare(self, MODEL_PARAMETERS, ModelError))
         p = declare(self, MONITOR_PARAMETERS, MonitorParameterError)
         accept_integers(self, MODEL_PARAMETERS, MONITOR_PARAMETERS)
@@ -115,8 +117,8 @@ class MonitorNode(Node):
 
     def _answer(self, out: LiveSample) -> None:
         if out.code in (MISSING_JOINTS, MISSING_FIELDS):
-            self.get_logger().warning(f'joint state refused: {self._monitor.last_problem}',
-                                      throttle_duration_sec=THROTTLE_S)
+            self._throttled.warning('refused',
+                                    f'joint state refused: {self._monitor.last_problem}')
         if not out.valid:
             return
         sec, nanosec = divmod(out.stamp_ns, NS_PER_S)

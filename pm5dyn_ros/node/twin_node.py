@@ -47,6 +47,7 @@ from pm5dyn_ros.core import (
 )
 from pm5dyn_ros.node.parameters import accept_integers, declare
 from pm5dyn_ros.node.run import run
+from pm5dyn_ros.node.throttled_log import ThrottledLog
 from pm5dyn_ros.pipeline import ConfigError
 from pm5dyn_ros.sim.twin import Twin, TWIN_PARAMETERS, TwinState
 from rclpy.node import Node
@@ -64,6 +65,7 @@ class TwinNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         """Declare the parameters, build the twin and wire the topics."""
         super().__init__('twin_node', **kwargs)
+        self._throttled = ThrottledLog(self.get_logger(), THROTTLE_S)
         declared = model_from_parameters(declare(self, MODEL_PARAMETERS, ModelError))
         p = declare(self, TWIN_PARAMETERS, ConfigError)
         accept_integers(self, MODEL_PARAMETERS, TWIN_PARAMETERS)
@@ -99,8 +101,7 @@ class TwinNode(Node):
         refused = self._twin.command(msg.data)
         if refused is not None:
             count = sum(self._twin.rejected.values())
-            self.get_logger().error(f'command refused ({count} so far): {refused}',
-                                    throttle_duration_sec=THROTTLE_S)
+            self._throttled.error('command', f'command refused ({count} so far): {refused}')
         if self._lockstep:  # the answer to the last step (refused: the held command)
             self._on_step()
 
@@ -110,10 +111,10 @@ class TwinNode(Node):
         elif time.monotonic() - self._published_at > self._wait_s:
             if self._twin.commands:
                 self._stalls += 1
-                self.get_logger().warning(
-                    f'no command for {self._wait_s:g} s in lockstep (stall {self._stalls}): '
-                    'stepping with the held command; an answer still in flight will '
-                    'leave one more step of delay', throttle_duration_sec=THROTTLE_S)
+                self._throttled.warning(
+                    'stall', f'no command for {self._wait_s:g} s in lockstep (stall '
+                    f'{self._stalls}): stepping with the held command; an answer still in '
+                    'flight will leave one more step of delay')
             self._on_step()
 
     def _on_wrench(self, msg: WrenchStamped) -> None:
@@ -121,8 +122,8 @@ class TwinNode(Node):
         values = (w.force.x, w.force.y, w.force.z, w.torque.x, w.torque.y, w.torque.z)
         if msg.header.frame_id not in (self._base, self._platform) or not all(
                 abs(v) < float('inf') for v in values):
-            self.get_logger().error(f'external wrench refused: frame {msg.header.frame_id!r} '
-                                    f'or values {values}', throttle_duration_sec=THROTTLE_S)
+            self._throttled.error('wrench', 'external wrench refused: frame '
+                                  f'{msg.header.frame_id!r} or values {values}')
             return
         self._twin.set_wrench(values[0:3], values[3:6], msg.header.frame_id == self._platform)
 
@@ -136,13 +137,12 @@ class TwinNode(Node):
             stamp = self.get_clock().now().to_msg()
         self._publish(state, stamp)
         self._published_at = time.monotonic()
-        if state.status:
+        if state.status and self._throttled.due('state'):  # the text only when printed
             m = self._twin.machine
             self.get_logger().warning(
                 f'machine state {state.status!r} at t = {state.t:.3f} s: legs {state.l.round(4)} '
                 f'm, applied force {state.f.round(1)} N, stops {m.stops.tolist()}'
-                + (f', frozen: {m.fault!r}' if m.fault else ''),
-                throttle_duration_sec=THROTTLE_S)
+                + (f', frozen: {m.fault!r}' if m.fault else ''))
 
     def _publish(self, state: TwinState, stamp: Time) -> None:
         js = JointState()
